@@ -423,6 +423,8 @@ def build_parser():
     rp.add_argument("--out", default="docs/criterion")
     rp.add_argument("--sweeps", help="folder of the held-out sweeps (default: the shipped ones)")
     rp.set_defaults(func=cmd_criterion_report)
+    from coupling.cli import add_parsers
+    add_parsers(sub)
     return p
 
 

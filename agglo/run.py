@@ -176,7 +176,9 @@ class Runner:
             write_pvd(os.path.join(self.out, "frames.pvd"), self.frames)
         else:
             self.frames.append((s.time, None))
-        self.series.append(dict(time=s.time, step=s.step, x=s.x[a].copy(), v=s.v[a].copy(), r=s.r[a].copy(),
+        self.series.append(dict(time=s.time, step=s.step, id=a, x=s.x[a].copy(), v=s.v[a].copy(), w=s.w[a].copy(),
+                                r=s.r[a].copy(), rho=1.0 / (s.invm[a] * 4.0 / 3.0 * np.pi * s.r[a] ** 3),
+                                mat=s.mat[a].copy(), agglomerate=lab["agglomerate"][a].copy(),
                                 deposited=lab["deposited"][a].copy(), contacts=stats["contacts"],
                                 kinetic=s.kinetic()))
         if sc.out_hdf5:

@@ -136,3 +136,18 @@ def head_on_vcn0_of(r1, r2, material=None, material2=None):
     from agglo.contact.damping import effective_alpha
     pp = pair(r1, np.inf if _radius2(r2) == np.inf else r2, material, material2)
     return float(head_on_vcn0(pp.R, pp.m_eff, pp.E_eff, pp.gamma, effective_alpha(pp.e0)))
+
+
+def wall_groups(material=None, wall_material=None):
+    """The size-independent groups of a particle/wall material pair that the OpenFOAM plugin needs
+    (coupling/openfoam_plugin/AggloCriterion.H): dict(Estar, gamma, Phi, eDry, mu). With them,
+    V_CN0(d) = Phi sqrt(F_C delta_C / m) for any diameter; the same functions as :func:`groups`."""
+    from agglo.contact.damping import alpha_of_e
+    from agglo.materials import effective_pair
+    m1 = material_array(material)
+    m2 = material_array(wall_material or material)
+    _, _, E, _, gam, e0, mu, _ = effective_pair(1.0, *m1, np.inf, *m2)
+    a, p, e = phi_table("overlap")
+    alpha = alpha_of_e(e0)
+    return dict(Estar=float(E), gamma=float(gam), Phi=float(np.interp(alpha, a, p)),
+                eDry=float(np.interp(alpha, a, e)), mu=float(mu))

@@ -1,0 +1,86 @@
+"""The coupling subcommands of ``agglo``: export (openfoam, lammps), openfoam-plugin (build, configure),
+track. Registered by agglo.cli; each handler imports what it needs inside itself."""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from agglo.errors import InputError
+
+
+def _materials(a, prefix="", base=None):
+    from agglo.cli import MATERIAL_KEYS
+    from agglo.materials import material_from
+    vals = {k.replace("-", "_"): getattr(a, (prefix + k).replace("-", "_")) for k, _ in MATERIAL_KEYS}
+    return material_from({k: v for k, v in vals.items() if v is not None}, base)
+
+
+def cmd_export(a):
+    if a.what == "openfoam":
+        if not a.case or not a.cloud:
+            raise InputError("export openfoam needs --case DIR and --cloud NAME")
+        from .openfoam import export_run
+        print(export_run(a.source, a.case, a.cloud, view=a.view, injection=a.injection))
+    else:
+        if not a.out:
+            raise InputError("export lammps needs --out DIR")
+        from agglo.scene import Scene
+        if not os.path.isfile(a.source):
+            raise InputError(f"scene file {a.source!r} not found")
+        from .lammps import export
+        print(export(Scene.load(a.source), a.out))
+
+
+def cmd_plugin(a):
+    from . import plugin
+    if a.action == "build":
+        print("building the aggloCriterion library (first time: fetches the OpenFOAM sources, ~1 min) ...",
+              file=sys.stderr)
+        try:
+            lib = plugin.build()
+        except RuntimeError as e:
+            sys.stderr.write(f"agglo: build failed: {e}\n")
+            sys.exit(1)
+        print(lib)
+        return
+    if not a.case:
+        raise InputError("openfoam-plugin configure needs CASE")
+    lib = a.lib or plugin.build()
+    mat = _materials(a)
+    wall = _materials(a, "wall-", base=mat)         # unset wall keys: the particle's values
+    print(plugin.configure(a.case, lib, cloud=a.cloud, material=mat, wall_materials=wall,
+                           log_impacts=a.log_impacts))
+
+
+def cmd_track(a):
+    from .track import track_cli
+    track_cli(a)
+
+
+def add_parsers(sub):
+    from agglo.cli import MATERIAL_KEYS, _float
+    e = sub.add_parser("export", help="a run as an OpenFOAM cloud, or a scene as a LAMMPS deck")
+    e.add_argument("what", choices=("openfoam", "lammps"))
+    e.add_argument("source", help="openfoam: the run folder (agglo run --out); lammps: the scene file (TOML)")
+    e.add_argument("--case", help="openfoam: the case folder (an existing CFD case, or a new one with --view)")
+    e.add_argument("--cloud", help="openfoam: the cloud name (e.g. demCloud)")
+    e.add_argument("--view", action="store_true", help="openfoam: write a view-only case (bounding-box mesh)")
+    e.add_argument("--injection", metavar="NAME",
+                   help="openfoam: also write the last frame as injectedParticleInjection input cloud NAME")
+    e.add_argument("--out", help="lammps: output folder for scene.data and in.agglo")
+    e.set_defaults(func=cmd_export)
+    p = sub.add_parser("openfoam-plugin", help="build the criterion's OpenFOAM library, or configure a case")
+    p.add_argument("action", choices=("build", "configure"))
+    p.add_argument("case", nargs="?", help="configure: the OpenFOAM case")
+    p.add_argument("--cloud", default="kinematicCloud", help="cloud name (default kinematicCloud)")
+    p.add_argument("--lib", help="configure: use this library instead of building")
+    p.add_argument("--log-impacts", action="store_true", help="print one 'aggloImpact' line per wall impact")
+    for key, what in MATERIAL_KEYS:
+        p.add_argument(f"--{key}", type=_float, help=f"particle {what}")
+        p.add_argument(f"--wall-{key}", type=_float, help=argparse.SUPPRESS)
+    p.set_defaults(func=cmd_plugin)
+    t = sub.add_parser("track", help="one-way Lagrangian tracking through an OpenFOAM case, criterion at walls")
+    from .track import add_track_args
+    add_track_args(t)
+    t.set_defaults(func=cmd_track)

@@ -1,0 +1,79 @@
+/*---------------------------------------------------------------------------*\
+  agglo: the fitted adhesive sticking criterion as an OpenFOAM (v1912) patch interaction model.
+
+  For a parcel of diameter d and mass m hitting a wall patch with normal and tangential speeds vn > 0, vt
+  (relative to the wall), with the size-independent groups of the particle/wall material pair written by
+  Python (coupling.openfoam_plugin.configure: effective modulus Estar, work-of-adhesion surface energy
+  gamma, Phi = Phi(alpha(e0)), the realized dry restitution eDry and the friction coefficient mu):
+
+      R = d/2,  F_C = 3 pi gamma R,  a0 = (9 pi gamma R^2/Estar)^(1/3),  delta_C = a0^2/(2 6^(1/3) R)
+      V_CN0 = Phi sqrt(F_C delta_C / m)          (exact head-on JKR critical speed, criteria.analytic)
+      s = vn / V_CN0                              (walls: no orbital limit, B = 1)
+      stick  <=>  s < 1:  the parcel is deposited (active false, U = Up)
+      rebound: e_n = eDry sqrt(1 - 1/s),
+               e_t = 1 - min(k_r, k_mu mu (1 + e_n)(1 + k_a V_CN0/vn) vn/vt)
+
+  This is criteria/kernel.py's `decide` for r2 = inf, line for line; the coefficients k_r, k_mu, k_a come
+  from criteria/data/coefficients.json. Python computes the groups, so refitting needs no recompiling.
+  Non-wall patches return false (OpenFOAM's default: escape through a patch, etc.).
+\*---------------------------------------------------------------------------*/
+
+#ifndef AggloCriterion_H
+#define AggloCriterion_H
+
+#include "PatchInteractionModel.H"
+#include "labelList.H"
+#include "scalarList.H"
+
+namespace Foam
+{
+
+template<class CloudType>
+class AggloCriterion
+:
+    public PatchInteractionModel<CloudType>
+{
+    // per patch (index = patch index; wall patches without an entry are refused at start)
+    scalarList Estar_, gamma_, Phi_, eDry_, mu_;
+    boolList configured_;
+    scalar kr_, kmu_, ka_;
+    bool logImpacts_;
+    labelList nStick_, nRebound_;
+    scalarList massStick_;
+
+    void readPatches();
+
+public:
+
+    TypeName("aggloCriterion");
+
+    AggloCriterion(const dictionary& dict, CloudType& cloud);
+    AggloCriterion(const AggloCriterion<CloudType>& pim);
+
+    virtual autoPtr<PatchInteractionModel<CloudType>> clone() const
+    {
+        return autoPtr<PatchInteractionModel<CloudType>>
+        (
+            new AggloCriterion<CloudType>(*this)
+        );
+    }
+
+    virtual ~AggloCriterion() = default;
+
+    virtual bool correct
+    (
+        typename CloudType::parcelType& p,
+        const polyPatch& pp,
+        bool& keepParticle
+    );
+
+    virtual void info(Ostream& os);
+};
+
+} // End namespace Foam
+
+#ifdef NoRepository
+    #include "AggloCriterion.C"
+#endif
+
+#endif

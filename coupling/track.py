@@ -1,0 +1,411 @@
+"""One-way Lagrangian tracking through an OpenFOAM case, OpenFOAM style, with our criterion at the walls.
+
+    agglo track CASE --particles P.npz --time-end T [--dt DT] [--out DIR] [--cloud NAME]
+
+The mesh (``constant/polyMesh``, ASCII) and the carrier velocity (``<time>/U``, cell values) are read by
+our own reader. Cells must be convex (hexes, prisms, tets: what blockMesh and most meshers give). A particle
+is located once (nearest cell centre, then a walk across faces), then tracked face to face like OpenFOAM's
+particle tracking: each step it moves along a straight chord; crossing an internal face changes its cell,
+crossing a boundary face applies the patch's interaction:
+
+- ``wall``: the fitted criterion (:func:`criteria.kernel.outcome_scalar`, the same njit function the
+  surrogate kernel and the OpenFOAM plugin's formula use) with the wall normal and tangential speeds: stick
+  (deposited on that patch) or rebound with the fitted e_n, e_t;
+- ``patch`` (inlet/outlet): the particle escapes through it;
+- ``symmetry``/``symmetryPlane``/``empty``: specular reflection.
+
+Per step, with the cell's gas velocity u, Stokes drag with Cunningham slip and gravity,
+``tau = rho d^2 Cc/(18 mu)``, the exact solution for constant u is used:
+``v(t) = u_T + (v0 - u_T) exp(-t/tau)``, ``u_T = u + tau g`` (OpenFOAM's ``analytical`` integration).
+Particles are independent (prange over particles; each writes only its own slots: no race).
+
+Results: per-patch stick/rebound/escape counts (``summary.json``), the final particles as an OpenFOAM
+cloud in ``<case>/<time>/lagrangian/<cloud>`` (``active`` 0 = deposited, as OpenFOAM marks stuck parcels)
+and as VTK (``particles.vtu``). :func:`sample_grid` turns the same field into the gridded flow that
+``agglo`` scenes take (``[fluid] flow = "grid"``).
+"""
+from __future__ import annotations
+
+import math
+import os
+import re
+from time import perf_counter
+
+import numpy as np
+from numba import njit, prange
+
+from agglo.errors import InputError
+from criteria.kernel import outcome_scalar
+
+from .foamfile import read_list, strip
+
+PATCH_KIND = {"wall": 0, "patch": 1, "symmetry": 2, "symmetryPlane": 2, "empty": 2, "wedge": 2}
+ACTIVE, DEPOSITED, ESCAPED = 0, 1, 2
+
+
+# ---------------------------------------------------------------------- reading the case
+class Mesh:
+    """A polyMesh as flat arrays: face centres and unit normals (owner -> neighbour), cell-face CSR."""
+
+    def __init__(self, case):
+        pm = os.path.join(case, "constant", "polyMesh")
+        for f in ("points", "faces", "owner", "neighbour", "boundary"):
+            if not os.path.isfile(os.path.join(pm, f)):
+                raise InputError(f"{case}: no mesh (constant/polyMesh/{f} is missing)")
+        try:
+            pts = np.array([[float(t) for t in r.strip("()").split()] for r in read_list(os.path.join(pm, "points"))])
+            faces = [np.array(r[r.index("(") + 1:r.rindex(")")].split(), np.int64)
+                     for r in read_list(os.path.join(pm, "faces"))]
+            owner = np.array(read_list(os.path.join(pm, "owner")), np.int64)
+            nbr = np.array(read_list(os.path.join(pm, "neighbour")), np.int64)
+        except ValueError as e:
+            raise InputError(f"{pm}: cannot read the mesh ({e}); write it in ASCII (foamFormatConvert)") from None
+        self.patches = _boundary(os.path.join(pm, "boundary"))
+        nf, nc = len(faces), int(owner.max()) + 1
+        self.ncells = nc
+        Cf, Sf = np.zeros((nf, 3)), np.zeros((nf, 3))
+        for f, idx in enumerate(faces):
+            p = pts[idx]
+            c = p.mean(0)
+            s = 0.5 * np.cross(p - c, np.roll(p, -1, axis=0) - c).sum(0)       # area vector (right-hand rule)
+            Cf[f], Sf[f] = c, s
+        self.area = np.linalg.norm(Sf, axis=1)
+        self.Cf, self.nf = Cf, Sf / self.area[:, None]
+        other = np.full((nf, 2), -1, np.int64)          # [cell across from owner, cell across from neighbour]
+        other[:len(nbr), 0] = nbr
+        other[:len(nbr), 1] = owner[:len(nbr)]
+        self.kind = np.zeros(len(self.patches), np.int64)
+        for k, (name, typ, n, start) in enumerate(self.patches):
+            other[start:start + n, 0] = -1 - k
+            self.kind[k] = PATCH_KIND.get(typ, 1)
+        self.other = other
+        cells = np.concatenate([owner, nbr])
+        fidx = np.concatenate([np.arange(nf), np.arange(len(nbr))])
+        sign = np.concatenate([np.ones(nf, np.int64), -np.ones(len(nbr), np.int64)])
+        o = np.argsort(cells, kind="stable")
+        self.cf_ptr = np.concatenate([[0], np.cumsum(np.bincount(cells, minlength=nc))]).astype(np.int64)
+        self.cf_face, self.cf_sign = fidx[o].astype(np.int64), sign[o]
+        cc = np.zeros((nc, 3))
+        np.add.at(cc, owner, Cf)
+        np.add.at(cc, nbr, Cf[:len(nbr)])
+        self.C = cc / np.diff(self.cf_ptr)[:, None]
+        self.h = np.zeros(nc)                       # a cell size: min distance centre -> face plane
+        d = np.abs(np.einsum("ij,ij->i", self.C[cells] - Cf[fidx], self.nf[fidx]))
+        self.h[:] = np.inf
+        np.minimum.at(self.h, cells, d)
+        self.h *= 2.0
+
+    def locate(self, x):
+        """Cell of each point (-1 outside the mesh)."""
+        from scipy.spatial import cKDTree
+        start = cKDTree(self.C).query(x)[1].astype(np.int64)
+        return _walk(np.asarray(x, float).reshape(-1, 3), start, self.C, self.cf_ptr, self.cf_face, self.cf_sign,
+                     self.Cf, self.nf, self.other)
+
+
+def _boundary(path):
+    body = strip(open(path).read())
+    out = []
+    for m in re.finditer(r"(\w+)\s*\{([^}]*)\}", body):
+        d = dict(re.findall(r"(\w+)\s+([^;]+);", m.group(2)))
+        out.append((m.group(1), d.get("type", "patch").strip(), int(d["nFaces"]), int(d["startFace"])))
+    return out
+
+
+def read_cell_vectors(path, ncells):
+    """internalField of a volVectorField: uniform or nonuniform List<vector>."""
+    if not os.path.isfile(path):
+        raise InputError(f"{path}: missing (the carrier velocity field)")
+    text = strip(open(path).read())
+    m = re.search(r"internalField\s+uniform\s*\(([^)]*)\)", text)
+    if m:
+        return np.tile(np.array(m.group(1).split(), float), (ncells, 1))
+    m = re.search(r"internalField\s+nonuniform\s+List<vector>\s*(\d+)\s*\((.*?)\)\s*;", text, re.S)
+    if not m:
+        raise InputError(f"{path}: internalField is neither uniform nor an ASCII nonuniform List<vector>")
+    u = np.array(re.sub(r"[()]", " ", m.group(2)).split(), float).reshape(-1, 3)
+    if len(u) != ncells:
+        raise InputError(f"{path}: {len(u)} values for {ncells} cells")
+    return u
+
+
+def latest_time(case):
+    ts = []
+    for d in os.listdir(case):
+        try:
+            ts.append((float(d), d))
+        except ValueError:
+            pass
+    if not ts:
+        raise InputError(f"{case}: no time folder with a U field")
+    return min(ts)[1]
+
+
+# ---------------------------------------------------------------------- kernels
+@njit(cache=True)
+def _exit_face(x, d, c, cf_ptr, cf_face, cf_sign, Cf, nf):
+    """(face, fraction, sign) of the first face the chord x -> x + d leaves cell c through (fraction > 1:
+    none)."""
+    best, bf, bs = 2.0, -1, 0
+    for k in range(cf_ptr[c], cf_ptr[c + 1]):
+        f = cf_face[k]
+        s = cf_sign[k]
+        den = s * (nf[f, 0] * d[0] + nf[f, 1] * d[1] + nf[f, 2] * d[2])
+        if den <= 0.0:
+            continue
+        num = s * (nf[f, 0] * (Cf[f, 0] - x[0]) + nf[f, 1] * (Cf[f, 1] - x[1]) + nf[f, 2] * (Cf[f, 2] - x[2]))
+        lam = max(num / den, 0.0)
+        if lam < best:
+            best, bf, bs = lam, f, s
+    return bf, best, bs
+
+
+@njit(cache=True, parallel=True)
+def _walk(x, start, C, cf_ptr, cf_face, cf_sign, Cf, nf, other):
+    """Cell containing each point: from the start cell, follow the chord centre -> point across faces."""
+    out = np.empty(x.shape[0], np.int64)
+    for i in prange(x.shape[0]):
+        c = start[i]
+        for _ in range(1000000):
+            f, lam, s = _exit_face(C[c], x[i] - C[c], c, cf_ptr, cf_face, cf_sign, Cf, nf)
+            if lam >= 1.0:
+                break
+            c = other[f, 0] if s > 0 else other[f, 1]
+            if c < 0:
+                break
+        out[i] = max(c, -1)
+    return out
+
+
+@njit(cache=True)
+def _advance(i, x, v, cell, t_end, dt, tau, r, U, g, cf_ptr, cf_face, cf_sign, Cf, nf, other, kind, wall_mat,
+             mat, phi_a, phi_v, edry_v, coef, state, patch, n_stick, n_rebound, max_cross):
+    """Particle i to t_end (or until it sticks or escapes); writes only row i of the outputs."""
+    c = cell[i]
+    xi = np.empty(3)
+    vi = np.empty(3)
+    uT = np.empty(3)
+    disp = np.empty(3)
+    for k in range(3):
+        xi[k], vi[k] = x[i, k], v[i, k]
+    t = 0.0
+    while t < t_end * (1.0 - 1e-12) and state[i] == ACTIVE:
+        h = min(dt, t_end - t)
+        left = h                             # time left in this step
+        for _ in range(max_cross):
+            E = math.exp(-left / tau)
+            for k in range(3):
+                uT[k] = U[c, k] + tau * g[k]
+                disp[k] = uT[k] * left + (vi[k] - uT[k]) * tau * (1.0 - E)
+            f, lam, s = _exit_face(xi, disp, c, cf_ptr, cf_face, cf_sign, Cf, nf)
+            if lam >= 1.0:
+                for k in range(3):
+                    xi[k] += disp[k]
+                    vi[k] = uT[k] + (vi[k] - uT[k]) * E
+                break
+            Eh = math.exp(-lam * left / tau)     # chord fraction taken as time fraction (first order)
+            for k in range(3):
+                xi[k] += lam * disp[k]
+                vi[k] = uT[k] + (vi[k] - uT[k]) * Eh
+            left -= lam * left
+            nxt = other[f, 0] if s > 0 else other[f, 1]
+            if nxt >= 0:
+                c = nxt
+                continue
+            p = -1 - nxt
+            n0, n1, n2 = s * nf[f, 0], s * nf[f, 1], s * nf[f, 2]          # outward normal
+            vn = vi[0] * n0 + vi[1] * n1 + vi[2] * n2
+            t0, t1, t2 = vi[0] - vn * n0, vi[1] - vn * n1, vi[2] - vn * n2
+            if kind[p] == 1:                     # open patch: escape
+                state[i], patch[i] = ESCAPED, p
+                break
+            if kind[p] == 2:                     # symmetry/empty: specular
+                vi[0], vi[1], vi[2] = t0 - vn * n0, t1 - vn * n1, t2 - vn * n2
+                continue
+            vt = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+            if vn <= 0.0:       # carried onto the wall by the gas with no approach speed: resting contact
+                stick, vn_out, vt_out = True, 0.0, 0.0
+            else:
+                stick, vn_out, vt_out = outcome_scalar(vn, vt, r, math.inf, mat, wall_mat[p], phi_a, phi_v,
+                                                       edry_v, coef)
+            if stick:
+                state[i], patch[i] = DEPOSITED, p
+                n_stick[i, p] += 1
+                vi[0], vi[1], vi[2] = 0.0, 0.0, 0.0
+                break
+            n_rebound[i, p] += 1
+            et = vt_out / vt if vt > 0 else 1.0
+            vi[0], vi[1], vi[2] = et * t0 - vn_out * n0, et * t1 - vn_out * n1, et * t2 - vn_out * n2
+        t += h
+    for k in range(3):
+        x[i, k], v[i, k] = xi[k], vi[k]
+    cell[i] = c
+
+
+@njit(cache=True, parallel=True)
+def _track(x, v, cell, d, tau, t_end, dt, U, g, cf_ptr, cf_face, cf_sign, Cf, nf, other, kind,
+           wall_mat, mat, phi_a, phi_v, edry_v, coef, state, patch, n_stick, n_rebound, max_cross):
+    """All particles (independent: prange, each writes its own rows)."""
+    for i in prange(x.shape[0]):
+        _advance(i, x, v, cell, t_end, dt, tau[i], 0.5 * d[i], U, g, cf_ptr, cf_face, cf_sign, Cf, nf, other, kind,
+                 wall_mat, mat, phi_a, phi_v, edry_v, coef, state, patch, n_stick, n_rebound, max_cross)
+
+
+# ---------------------------------------------------------------------- API
+def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gravity=(0.0, 0.0, 0.0),
+          viscosity=1.81e-5, mean_free_path=66e-9, time=None, max_crossings=10000):
+    """Track particles (positions x, velocities v, diameters d) for t_end seconds. ``wall_materials``:
+    {patch: Material} (default: the particle material). Returns a dict of per-particle results and
+    per-patch counts, with the wall time and dt."""
+    from agglo import Material
+    from criteria.analytic import phi_table
+    from criteria.formula import coefficients, material_array
+    wall0 = perf_counter()
+    mesh = Mesh(case)
+    tname = time or latest_time(case)
+    U = read_cell_vectors(os.path.join(case, tname, "U"), mesh.ncells)
+    x = np.array(x, float).reshape(-1, 3)
+    n = len(x)
+    v = np.array(v, float).reshape(n, 3)
+    d = np.broadcast_to(np.asarray(d, float), (n,)).copy()
+    if (d <= 0).any() or not np.isfinite(d).all():
+        raise InputError(f"particle diameter {d[~(d > 0)][0] if (d <= 0).any() else 'inf'} must be > 0 m")
+    if not (t_end > 0 and math.isfinite(t_end)):
+        raise InputError(f"--time-end {t_end!r} must be > 0 s")
+    cell = mesh.locate(x)
+    if (cell < 0).any():
+        i = int(np.nonzero(cell < 0)[0][0])
+        raise InputError(f"particle {i} at {x[i].tolist()} m lies outside the mesh of {case}")
+    material = material or Material()
+    from agglo.fluid import cunningham
+    tau = np.array([material.rho * di * di * cunningham(0.5 * di, mean_free_path) / (18.0 * viscosity) for di in d])
+    if dt is None:                  # a quarter of the smallest cell per step at the fastest gas/particle speed
+        vmax = max(float(np.abs(U).max()), float(np.abs(v).max()), 1e-12)
+        dt = 0.25 * float(mesh.h.min()) / vmax
+    if not (dt > 0):
+        raise InputError(f"--dt {dt!r} must be > 0 s")
+    names = [p[0] for p in mesh.patches]
+    wm = wall_materials or {}
+    unknown = set(wm) - set(names)
+    if unknown:
+        raise InputError(f"wall material for unknown patch(es) {sorted(unknown)}; patches: {names}")
+    wall_mat = np.array([material_array(wm.get(nm, material)) for nm in names])
+    a, p_, e = phi_table("overlap")
+    coef = coefficients()[0]
+    state = np.zeros(n, np.int64)
+    patch = np.full(n, -1, np.int64)
+    ns = np.zeros((n, len(names)), np.int64)
+    nr = np.zeros((n, len(names)), np.int64)
+    t_setup = perf_counter() - wall0
+    t0 = perf_counter()
+    _track(x, v, cell, d, tau, float(t_end), float(dt), U, np.asarray(gravity, float), mesh.cf_ptr, mesh.cf_face, mesh.cf_sign, mesh.Cf, mesh.nf, mesh.other,
+           mesh.kind, wall_mat, material_array(material), a, p_, e, coef, state, patch, ns, nr,
+           int(max_crossings))
+    t_track = perf_counter() - t0
+    per = {nm: dict(type=mesh.patches[k][1], stick=int(ns[:, k].sum()), rebound=int(nr[:, k].sum()),
+                    escape=int(((state == ESCAPED) & (patch == k)).sum())) for k, nm in enumerate(names)}
+    return dict(x=x, v=v, d=d, state=state, patch=patch, cell=cell, patches=per, n=n, dt=dt,
+                steps=int(math.ceil(t_end / dt)), t_end=t_end, field_time=tname, wall_time_s=t_track,
+                setup_time_s=t_setup, deposited=int((state == DEPOSITED).sum()),
+                escaped=int((state == ESCAPED).sum()), active=int((state == ACTIVE).sum()))
+
+
+def write_results(res, case, out, cloud="aggloTracked"):
+    """summary.json and particles.vtu in ``out``; the final particles as an OpenFOAM cloud in the case."""
+    from agglo.io import write_json
+    from agglo.output import write_vtu
+    from .foamfile import time_name
+    from .openfoam import _place
+    os.makedirs(out, exist_ok=True)
+    n = res["n"]
+    fields = {"d": res["d"], "U": res["v"], "active": (res["state"] == ACTIVE).astype(np.int64),
+              "state": res["state"], "patchId": res["patch"], "origId": np.arange(n), "origProcId": np.zeros(n, int)}
+    keep = res["state"] != ESCAPED
+    t = time_name(res["t_end"])
+    _place(case, t, cloud, res["x"][keep], {k: np.asarray(f)[keep] for k, f in fields.items()})
+    write_vtu(os.path.join(out, "particles.vtu"), res["x"], dict(diameter=res["d"], velocity=res["v"],
+                                                                 state=res["state"], patch=res["patch"]))
+    summ = {k: res[k] for k in ("n", "dt", "steps", "t_end", "field_time", "wall_time_s", "setup_time_s",
+                                "deposited", "escaped", "active", "patches")}
+    summ["deposited_fraction"] = res["deposited"] / max(n, 1)
+    summ["cloud"] = f"{case}/{t}/lagrangian/{cloud}"
+    write_json(os.path.join(out, "summary.json"), summ)
+    return summ
+
+
+def sample_grid(case, lo, hi, shape, time=None, out=None):
+    """The case's cell velocity on a regular grid (nearest containing cell; 0 outside the mesh) as the npz
+    that ``[fluid] flow = "grid"`` takes (origin, spacing, u). Returns the dict; writes ``out`` if given."""
+    mesh = Mesh(case)
+    U = read_cell_vectors(os.path.join(case, time or latest_time(case), "U"), mesh.ncells)
+    lo, hi, shape = np.asarray(lo, float), np.asarray(hi, float), np.asarray(shape, int)
+    if (shape < 2).any() or (hi <= lo).any():
+        raise InputError(f"grid shape {shape.tolist()} needs >= 2 points per axis and hi > lo")
+    axes = [np.linspace(lo[k], hi[k], shape[k]) for k in range(3)]
+    X = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    c = mesh.locate(X)
+    u = np.where((c >= 0)[:, None], U[np.maximum(c, 0)], 0.0).reshape(*shape, 3)
+    res = dict(origin=lo, spacing=(hi - lo) / (shape - 1), u=u)
+    if out:
+        from agglo.io import atomic_path
+        with atomic_path(out) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **res)
+    return res
+
+
+# ---------------------------------------------------------------------- CLI
+def add_track_args(p):
+    from agglo.cli import _float
+    p.add_argument("case", help="OpenFOAM case (constant/polyMesh and <time>/U, ASCII)")
+    p.add_argument("--particles", help="npz with x (n,3), v (n,3), d (n,) [m, m/s, m]")
+    p.add_argument("--time-end", type=_float, help="tracking time [s]")
+    p.add_argument("--dt", type=_float, help="time step [s] (default: a quarter cell at the fastest speed)")
+    p.add_argument("--time", help="time folder of the U field (default: the earliest)")
+    p.add_argument("--gravity", default="0,0,0", help="gx,gy,gz [m/s^2] (default 0,0,0)")
+    p.add_argument("--viscosity", type=_float, default=1.81e-5, help="gas dynamic viscosity [Pa s]")
+    p.add_argument("--mean-free-path", type=_float, default=66e-9, help="gas mean free path [m] (0: no slip)")
+    p.add_argument("--rho", type=_float, help="particle density [kg/m^3] (default: the reference material)")
+    p.add_argument("--out", default="track_out", help="folder for summary.json and particles.vtu")
+    p.add_argument("--cloud", default="aggloTracked", help="cloud name for the result in the case")
+    p.add_argument("--sample-grid", metavar="NPZ", help="instead of tracking: write the U field on a grid "
+                   "for an agglo scene ([fluid] flow = 'grid'); with --lo, --hi, --shape")
+    p.add_argument("--lo")
+    p.add_argument("--hi")
+    p.add_argument("--shape")
+
+
+def _vec(s, name, n=3, typ=float):
+    try:
+        v = [typ(t) for t in s.split(",")]
+    except (AttributeError, ValueError):
+        v = []
+    if len(v) != n:
+        raise InputError(f"{name} {s!r}: give {n} comma-separated numbers")
+    return v
+
+
+def track_cli(a):
+    from agglo import Material
+    if a.sample_grid:
+        sample_grid(a.case, _vec(a.lo, "--lo"), _vec(a.hi, "--hi"), _vec(a.shape, "--shape", typ=int), a.time,
+                    a.sample_grid)
+        print(f"wrote {a.sample_grid}: use it as [fluid] flow = \"grid\", file = \"{a.sample_grid}\"")
+        return
+    if not a.particles or a.time_end is None:
+        raise InputError("track needs --particles P.npz and --time-end T")
+    if not os.path.isfile(a.particles):
+        raise InputError(f"--particles {a.particles!r} not found")
+    z = np.load(a.particles)
+    missing = {"x", "v", "d"} - set(z.files)
+    if missing:
+        raise InputError(f"--particles {a.particles}: missing array(s) {sorted(missing)} (need x, v, d)")
+    mat = Material().with_(rho=a.rho) if a.rho else Material()
+    res = track(a.case, z["x"], z["v"], z["d"], a.time_end, a.dt, material=mat, time=a.time,
+                gravity=_vec(a.gravity, "--gravity"), viscosity=a.viscosity, mean_free_path=a.mean_free_path)
+    s = write_results(res, a.case, a.out, a.cloud)
+    print(f"tracked {s['n']} particles for {s['t_end']:g} s (dt {s['dt']:.3g} s, {s['steps']} steps) in "
+          f"{s['wall_time_s']:.3f} s (+{s['setup_time_s']:.2f} s reading the case)")
+    for nm, c in s["patches"].items():
+        print(f"  patch {nm:12s} ({c['type']}): stick {c['stick']}, rebound {c['rebound']}, escape {c['escape']}")
+    print(f"deposited fraction {s['deposited_fraction']:.4f}; cloud {s['cloud']}; {a.out}/summary.json")

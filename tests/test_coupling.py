@@ -1,0 +1,372 @@
+"""Coupling against the real programs: OpenFOAM v1912 (Debian packages openfoam, libopenfoam,
+openfoam-examples) and LAMMPS (Debian lammps). .ci/run installs both; locally the tests skip without them.
+
+- clouds (view-only and inside a tutorial mesh) read back by pyvista and by foamToVTK;
+- the criterion plugin in icoUncoupledKinematicParcelFoam: every impact's decision equals the Python
+  criterion's, and the fate counts OpenFOAM prints match;
+- the tracker against OpenFOAM with the plugin on the same case and particles: deposited fraction per patch;
+- COAG2K exported to LAMMPS and run there against our engine in the LAMMPS-compatible mode;
+- bad input: one line, exit status 2, nothing written.
+"""
+import glob
+import os
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from agglo.cli import main
+
+HAVE_FOAM = shutil.which("foamToVTK") is not None and shutil.which("icoUncoupledKinematicParcelFoam") is not None
+HAVE_LMP = shutil.which("lmp") is not None
+foam = pytest.mark.skipif(not HAVE_FOAM, reason="OpenFOAM (apt-get install openfoam libopenfoam) not installed")
+lmp = pytest.mark.skipif(not HAVE_LMP, reason="LAMMPS (apt-get install lammps) not installed")
+EXAMPLES = "/usr/share/doc/openfoam-examples/examples"
+BENCH = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "bench")
+COAG2K = os.path.join(BENCH, "scene_coag2k.npz")
+
+
+def foam_env():
+    from coupling.plugin import foam_env
+    return foam_env()
+
+
+F32 = 2e-7          # both readers hand the cloud over in single precision
+
+
+def read_cloud_pyvista(case, cloud, t):
+    import pyvista as pv
+    rd = pv.OpenFOAMReader(os.path.join(case, "case.foam"))
+    rd.enable_patch_array(f"lagrangian/{cloud}")
+    rd.set_active_time_value(min(rd.time_values, key=lambda x: abs(x - t)))   # folder names carry 9 digits
+    return rd.read()["lagrangian"][cloud]
+
+
+def foam_to_vtk_cloud(case, cloud):
+    """foamToVTK's particle count and diameters at the latest time."""
+    import pyvista as pv
+    subprocess.run(["foamToVTK", "-latestTime", "-case", case], check=True, capture_output=True, env=foam_env())
+    files = sorted(glob.glob(os.path.join(case, "VTK", "lagrangian", cloud, "*.vtp")))
+    assert files, f"foamToVTK wrote no cloud {cloud}"
+    return pv.read(files[-1])
+
+
+# ---------------------------------------------------------------------- a short DEM run to export
+@pytest.fixture(scope="module")
+def coag_run(tmp_path_factory):
+    import tomllib
+    from agglo.run import Runner
+    from agglo.scene import Scene
+    with open("examples/coagulation_box.toml", "rb") as fh:
+        d = tomllib.load(fh)
+    d["stop"] = {"steps": 400}
+    d["output"] = {"every": 200, "vtk": False, "png": False}
+    out = tmp_path_factory.mktemp("coag_run")
+    sc = Scene(d, source=os.path.abspath("examples/coagulation_box.toml"))
+    Runner(sc, str(out), progress=False).run()
+    return str(out)
+
+
+@foam
+def test_view_only_cloud_read_by_pyvista_and_foamtovtk(coag_run, tmp_path):
+    from coupling.openfoam import read_run
+    frames = read_run(coag_run)
+    case = str(tmp_path / "view")
+    assert main(["export", "openfoam", coag_run, "--case", case, "--cloud", "demCloud", "--view"]) == 0
+    assert len(frames) == 3
+    last = frames[-1]
+    c = read_cloud_pyvista(case, "demCloud", last["time"])
+    assert c.n_points == len(last["r"]) == 400
+    np.testing.assert_allclose(np.sort(c["d"]), np.sort(2 * last["r"]), rtol=F32)
+    np.testing.assert_allclose(c.points[np.argsort(c["origId"])], last["x"][np.argsort(last["id"])], rtol=F32,
+                               atol=1e-12)
+    for key in ("U", "omega", "agglomerateId", "active", "typeId", "origId", "origProcId"):
+        assert key in c.point_data.keys()
+    v = foam_to_vtk_cloud(case, "demCloud")
+    assert v.n_points == 400
+    np.testing.assert_allclose(np.sort(v["d"]), np.sort(2 * last["r"]), rtol=F32)
+
+
+@foam
+def test_cloud_inside_a_tutorial_mesh_and_points_outside(tmp_path):
+    from coupling.cases import run_foam
+    case = str(tmp_path / "hopper")
+    shutil.copytree(f"{EXAMPLES}/lagrangian/icoUncoupledKinematicParcelFoam/hopper/hopperInitialState", case)
+    run_foam(["blockMesh"], case)
+    open(os.path.join(case, "case.foam"), "w").close()
+    from coupling.openfoam import mesh_cells, write_cloud
+    rng = np.random.default_rng(0)
+    pts = rng.uniform([0, 0, 0], [0.3, 0.6, 0.0062], (4000, 3))   # the hopper is a funnel in this box
+    cells = mesh_cells(case, pts)
+    inside = pts[cells >= 0][:300]
+    assert len(inside) == 300 and (cells < 0).sum() > 100
+    d = rng.uniform(1e-3, 3e-3, 300)
+    fr = dict(time=0.0, x=inside, v=np.zeros((300, 3)), r=d / 2)
+    write_cloud(case, "demCloud", [fr])
+    c = read_cloud_pyvista(case, "demCloud", 0.0)
+    assert c.n_points == 300
+    np.testing.assert_allclose(np.sort(c["d"]), np.sort(d), rtol=F32)
+    v = foam_to_vtk_cloud(case, "demCloud")
+    assert v.n_points == 300
+    np.testing.assert_allclose(np.sort(v["d"]), np.sort(d), rtol=F32)
+    # one point outside the funnel: refused, naming it; the existing cloud is left as it was
+    from agglo.errors import InputError
+    bad = inside.copy()
+    bad[17] = pts[cells < 0][0]
+    before = open(os.path.join(case, "0", "lagrangian", "demCloud", "positions")).read()
+    with pytest.raises(InputError, match=r"particle 17 at .* outside the mesh"):
+        write_cloud(case, "demCloud", [dict(fr, x=bad)])
+    assert open(os.path.join(case, "0", "lagrangian", "demCloud", "positions")).read() == before
+
+
+# ---------------------------------------------------------------------- the plugin
+@pytest.fixture(scope="module")
+def plugin_lib():
+    if not HAVE_FOAM:
+        pytest.skip("OpenFOAM not installed")
+    from coupling.plugin import build
+    return build()
+
+
+def fates(log):
+    """{patch: (stick, rebound)} from the last 'Parcel fate (aggloCriterion)' blocks of a solver log."""
+    out = {}
+    for m in re.finditer(r"Parcel fate \(aggloCriterion\): patch (\w+)\s+- stick\s+=\s+(\d+), \S+\s+- rebound\s+=\s+(\d+)",
+                         log):
+        out[m.group(1)] = (int(m.group(2)), int(m.group(3)))
+    return out
+
+
+@foam
+def test_plugin_decisions_equal_python_criterion(plugin_lib, tmp_path):
+    import criteria.formula as F
+    from agglo import Material
+    from coupling import cases
+    from coupling.plugin import configure
+    rng = np.random.default_rng(3)
+    n = 80
+    d = 10 ** rng.uniform(np.log10(2e-6), np.log10(4e-5), n)
+    mat = Material().with_(rho=2500.0)
+    v0 = np.array([F.pair_groups(r, "wall", mat)["v_cn0"] for r in d / 2])
+    vn = v0 * 10 ** rng.uniform(-0.5, 0.5, n)                     # both sides of the critical speed
+    vt = vn * np.tan(np.radians(rng.uniform(0, 80, n)))
+    x = np.column_stack([rng.uniform(1e-3, 4e-3, n), np.full(n, 5e-4), rng.uniform(1e-3, 9e-3, n)])
+    U = np.column_stack([vt, -vn, np.zeros(n)])
+    case = str(tmp_path / "impacts")
+    cases.impact_box(case, (0, 0, 0), (1e-2, 2e-3, 1e-2), (5, 2, 5), walls=("ymin",), end_time=0.2, dt=2e-3,
+                     particles=dict(x=x, d=d, U=U))
+    msg = configure(case, plugin_lib, material=mat, log_impacts=True)
+    assert "aggloCriterion" in msg
+    log = cases.run_foam(["icoUncoupledKinematicParcelFoam"], case)
+    assert "Selecting patch interaction model aggloCriterion" in log
+    rows = [ln.split() for ln in log.splitlines() if ln.startswith("aggloImpact")]
+    assert len(rows) == n                                       # one impact each: no forces, rebounds leave
+    dd, lvn, lvt = (np.array([float(r[k]) for r in rows]) for k in (4, 5, 6))
+    o = np.lexsort((lvn, dd))
+    i = np.lexsort((vn, d))
+    np.testing.assert_allclose(dd[o], d[i], rtol=1e-10)       # OpenFOAM saw the impacts we injected
+    np.testing.assert_allclose(lvn[o], vn[i], rtol=1e-10)
+    np.testing.assert_allclose(lvt[o], vt[i], rtol=1e-10, atol=1e-14)
+    stick, vno, vto = F.outcome(lvn, lvt, dd / 2, "wall", mat, check=False)
+    plug = np.array([r[7] == "stick" for r in rows])
+    assert (plug == stick).all()
+    assert 10 < stick.sum() < n - 10
+    np.testing.assert_allclose([float(r[8]) for r in rows], vno, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose([float(r[9]) for r in rows], vto, rtol=1e-9, atol=1e-15)
+    assert fates(log)["ymin"] == (int(stick.sum()), int(n - stick.sum()))
+
+
+FLOW_CASE = dict(L=1e-2, H=2e-3, Z=4e-3, U0=2.0, W=0.1)
+
+
+def channel_flow(c):
+    f = FLOW_CASE
+    return np.column_stack([f["U0"] * c[:, 1] / f["H"], -f["W"] * (1 + 0.5 * np.sin(np.pi * c[:, 0] / f["L"])),
+                            0 * c[:, 0]])
+
+
+@foam
+def test_tracker_matches_openfoam_with_the_plugin(plugin_lib, tmp_path, capsys):
+    """Same case, same particles: deposited fraction per patch within statistical error; wall times."""
+    import time
+    from agglo import Material
+    from coupling import cases, track
+    from coupling.plugin import configure
+    f = FLOW_CASE
+    n = 3000
+    rng = np.random.default_rng(7)
+    x = np.column_stack([rng.uniform(0.5e-3, 5e-3, n), rng.uniform(0.3e-3, 1.9e-3, n), rng.uniform(2e-4, 3.8e-3, n)])
+    d = np.clip(6e-6 * np.exp(np.log(1.8) * rng.standard_normal(n)), 2e-6, 4e-5)
+    v = channel_flow(x)
+    case = str(tmp_path / "channel")
+    walls = ("ymin", "ymax", "zmin", "zmax")
+    T, nu, rho_g = 0.05, 1.5e-5, 1.2
+    cases.impact_box(case, (0, 0, 0), (f["L"], f["H"], f["Z"]), (20, 8, 8), walls=walls, U=channel_flow, drag=True,
+                     end_time=T, dt=1e-4, nu=nu, rho_gas=rho_g, particles=dict(x=x, d=d, U=v))
+    mat = Material().with_(rho=2500.0)
+    configure(case, plugin_lib, material=mat)
+    t0 = time.perf_counter()
+    log = cases.run_foam(["icoUncoupledKinematicParcelFoam"], case)
+    t_foam = time.perf_counter() - t0
+    fo = fates(log)
+    esc = int(re.findall(r"Parcel fate: system \(number, mass\)\s+- escape\s+=\s+(\d+)", log)[-1])
+    # OpenFOAM has no slip correction: compare with mean free path 0 (its sphereDrag adds Re^(2/3)/6, < 2% here)
+    track.track(case, x[:10], v[:10], d[:10], 1e-4, material=mat)           # compile / load the cache
+    t0 = time.perf_counter()
+    res = track.track(case, x, v, d, T, material=mat, viscosity=nu * rho_g, mean_free_path=0.0)
+    t_track = time.perf_counter() - t0
+    p_foam = fo["ymin"][0] / n
+    p_ours = res["patches"]["ymin"]["stick"] / n
+    sigma = np.sqrt(p_foam * (1 - p_foam) / n)
+    with capsys.disabled():
+        print(f"\n  tracker vs OpenFOAM ({n} particles, {T} s): deposited on ymin {p_ours:.4f} vs {p_foam:.4f} "
+              f"(+-{sigma:.4f}); escaped {res['escaped']} vs {esc}; wall time {t_track:.3f} s (tracking "
+              f"{res['wall_time_s']:.3f} s) vs {t_foam:.3f} s")
+    assert 0.2 < p_foam < 0.9
+    assert abs(p_ours - p_foam) < 3 * sigma
+    assert abs(res["escaped"] - esc) < 3 * np.sqrt(n * 0.25)
+    for w in walls[1:]:
+        assert abs(res["patches"][w]["stick"] - fo[w][0]) < 3 * np.sqrt(max(fo[w][0], 4))
+    assert t_track < t_foam
+    # results as an OpenFOAM cloud (read back) and VTK
+    s = track.write_results(res, case, str(tmp_path / "track_out"))
+    c = read_cloud_pyvista(case, "aggloTracked", T)
+    assert c.n_points == n - res["escaped"]
+    assert int((c["active"] == 0).sum()) == res["deposited"] == s["deposited"]
+    assert os.path.getsize(tmp_path / "track_out" / "particles.vtu") > 0
+
+
+@foam
+def test_track_cli_and_sample_grid(tmp_path, capsys):
+    from agglo.fluid import flow_grid
+    from coupling import cases
+    f = FLOW_CASE
+    case = str(tmp_path / "c")
+    cases.impact_box(case, (0, 0, 0), (f["L"], f["H"], f["Z"]), (20, 8, 8), walls=("ymin",), U=channel_flow)
+    rng = np.random.default_rng(1)
+    n = 200
+    x = np.column_stack([rng.uniform(1e-3, 5e-3, n), rng.uniform(0.5e-3, 1.5e-3, n), rng.uniform(1e-3, 3e-3, n)])
+    np.savez(tmp_path / "p.npz", x=x, v=channel_flow(x), d=np.full(n, 5e-6))
+    out = str(tmp_path / "o")
+    assert main(["track", case, "--particles", str(tmp_path / "p.npz"), "--time-end", "0.02", "--out", out]) == 0
+    txt = capsys.readouterr().out
+    assert "patch ymin" in txt and "deposited fraction" in txt
+    assert os.path.isfile(os.path.join(out, "summary.json"))
+    # the field on a grid for an agglo scene: at cell centres the grid holds the cell values
+    g = str(tmp_path / "grid.npz")
+    h = np.array([f["L"] / 20, f["H"] / 8, f["Z"] / 8])
+    assert main(["track", case, "--sample-grid", g, "--lo", ",".join(map(str, h / 2)),
+                 "--hi", ",".join(map(str, [f["L"] - h[0] / 2, f["H"] - h[1] / 2, f["Z"] - h[2] / 2])),
+                 "--shape", "20,8,8"]) == 0
+    z = np.load(g)
+    from coupling.cases import cell_centres
+    cc = cell_centres((0, 0, 0), (f["L"], f["H"], f["Z"]), (20, 8, 8))
+    u = np.zeros(3)
+    fp = np.concatenate([z["origin"], z["spacing"]])
+    for k in (37, 500, 777, 1000):         # interior: edge centres sit on the grid's bounds
+        flow_grid(cc[k], fp, z["u"], u)
+        np.testing.assert_allclose(u, channel_flow(cc[k:k + 1])[0], rtol=1e-9, atol=1e-12)
+
+
+# ---------------------------------------------------------------------- LAMMPS
+@lmp
+def test_coag2k_exported_to_lammps_agrees_with_our_engine(tmp_path, capsys):
+    from agglo.scene import Scene
+    from coupling.lammps import export
+    L = float(np.load(COAG2K)["L"])
+    sc = Scene({"scene": {"name": "coag2k", "dt": 1e-9},
+                "domain": {"lo": [0, 0, 0], "hi": [L] * 3, "periodic": [True] * 3},
+                "models": {"rolling": "none", "break_at": "pulloff_force"},
+                "particles": [{"file": os.path.abspath(COAG2K)}], "output": {"every": 100},
+                "stop": {"steps": 2000}}, source=str(tmp_path / "coag2k.toml"))
+    out = str(tmp_path / "lmp")
+    rep = export(sc, out)
+    assert "torque arm" in rep and "not exported" in rep
+    deck = open(os.path.join(out, "in.agglo")).read()
+    assert "jkr 10000000000 0.59999999999999998 0.29999999999999999 0.014999999999999999 damping tsuji" in deck
+    p = subprocess.run(["lmp", "-in", "in.agglo", "-log", "none"], cwd=out, capture_output=True, text=True)
+    assert p.returncode == 0, p.stdout[-2000:]
+    ke_l = np.array([float(m.group(2)) for m in re.finditer(
+        r"(?m)^\s+(\d+)\s+[0-9.e+-]+\s+([0-9.e+-]+)\s+[0-9.e+-]+\s*$", p.stdout)])
+    n_l = int(float(re.search(r"NCONTACTS_OVERLAP ([0-9.]+)", p.stdout).group(1)))
+    s, _ = sc.build()
+    ke = []
+    for k in range(21):
+        if k:
+            s.run(100)
+        ke.append(0.5 * np.sum(np.sum(s.v ** 2, 1) / s.invm))
+    ke = np.array(ke)
+    assert len(ke_l) == 21
+    rel = np.abs(ke / ke_l - 1).max()
+    loss_l, loss = 1 - ke_l[-1] / ke_l[0], 1 - ke[-1] / ke[0]
+    with capsys.disabled():
+        print(f"\n  COAG2K 2000 steps: KE history max rel. diff {rel:.2e}; KE lost {loss:.4%} (agglo) vs "
+              f"{loss_l:.4%} (LAMMPS); contacts {s.contacts()} vs {n_l}")
+    assert rel < 2e-3                          # well inside the spread of a contact forming a step apart
+    assert abs(loss - loss_l) < 0.05 * loss_l
+    assert abs(s.contacts() - n_l) <= max(2, 0.1 * n_l)
+
+
+def test_lammps_export_of_a_wall_scene_states_what_is_lost(tmp_path):
+    from agglo.scene import Scene
+    from coupling.lammps import export
+    sc = Scene.load("examples/fibre_deposition.toml")
+    with pytest.raises(Exception, match="no \\[\\[particles\\]\\]"):
+        export(sc, str(tmp_path / "x"))
+    d = dict(sc.data)
+    d["particles"] = [{"positions": [[0.0, 0.0, 0.0]], "radius": 1e-6}]
+    lo = np.asarray(sc.lo)
+    d["particles"][0]["positions"] = [(lo + 1e-7).tolist()]
+    rep = export(Scene(d, source="examples/fibre_deposition.toml"), str(tmp_path / "f"))
+    deck = open(tmp_path / "f" / "in.agglo").read()
+    assert "fluid drag" in rep and "particle source" in rep and "break point" in rep
+    assert "wall/gran/region granular jkr" in deck and "region wall0 cylinder" in deck
+
+
+# ---------------------------------------------------------------------- bad input
+def _bad(argv, capsys, pattern):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("agglo: error:"), err
+    assert re.search(pattern, err[0]), err[0]
+
+
+def test_bad_coupling_input(tmp_path, capsys):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    _bad(["export", "openfoam", str(empty), "--case", str(tmp_path / "c"), "--cloud", "x", "--view"], capsys,
+         "no timeseries.h5")
+    assert not (tmp_path / "c").exists()
+    _bad(["export", "openfoam", str(empty), "--case", str(tmp_path / "c")], capsys, "--case DIR and --cloud")
+    _bad(["export", "lammps", str(tmp_path / "nope.toml"), "--out", str(tmp_path / "l")], capsys, "not found")
+    _bad(["openfoam-plugin", "configure", str(empty), "--lib", "/x.so"], capsys, "controlDict is missing")
+    _bad(["track", str(empty), "--particles", str(tmp_path / "p.npz"), "--time-end", "1"], capsys, "not found")
+    np.savez(tmp_path / "p.npz", x=np.zeros((2, 3)), d=np.ones(2))
+    _bad(["track", str(empty), "--particles", str(tmp_path / "p.npz"), "--time-end", "1"], capsys,
+         r"missing array\(s\) \['v'\]")
+    assert sorted(os.listdir(empty)) == []
+
+
+def test_export_into_a_case_without_mesh(coag_run, tmp_path, capsys):
+    case = tmp_path / "nomesh"
+    case.mkdir()
+    _bad(["export", "openfoam", coag_run, "--case", str(case), "--cloud", "demCloud"], capsys, "no mesh")
+    assert os.listdir(case) == []
+
+
+@foam
+def test_configure_refuses_unsupported_cloud_type(tmp_path, capsys):
+    from coupling import cases
+    case = str(tmp_path / "r")
+    cases.impact_box(case, (0, 0, 0), (1e-3, 1e-3, 1e-3), (2, 2, 2))
+    ctl = os.path.join(case, "system", "controlDict")
+    txt = open(ctl).read().replace("icoUncoupledKinematicParcelFoam", "reactingParcelFoam")
+    open(ctl, "w").write(txt)
+    _bad(["openfoam-plugin", "configure", case, "--lib", "/x.so"], capsys, "unsupported cloud type")
+    assert open(ctl).read() == txt
+    _bad(["track", case, "--particles", str(tmp_path / "none.npz"), "--time-end", "1"], capsys, "not found")
+    np.savez(tmp_path / "p.npz", x=np.array([[5e-3, 0.5e-3, 0.5e-3]]), v=np.zeros((1, 3)), d=np.ones(1) * 1e-6)
+    _bad(["track", case, "--particles", str(tmp_path / "p.npz"), "--time-end", "1"], capsys,
+         r"particle 0 at .* outside the mesh")
