@@ -96,3 +96,26 @@ def run_foam(cmd, case, log=None):
     if p.returncode:
         raise RuntimeError(f"{' '.join(cmd)} failed in {case}:\n{out[-2000:]}")
     return out
+
+
+CHANNEL = dict(L=1e-2, H=2e-3, Z=4e-3, U0=2.0, W=0.1, cells=(20, 8, 8), T=0.05, nu=1.5e-5, rho_gas=1.2)
+
+
+def channel_flow(c, f=CHANNEL):
+    """The channel's frozen gas velocity: shear u_x = U0 y/H over a downwash u_y = -W (1 + sin(pi x/L)/2)."""
+    return np.column_stack([f["U0"] * c[:, 1] / f["H"], -f["W"] * (1 + 0.5 * np.sin(np.pi * c[:, 0] / f["L"])),
+                            0 * c[:, 0]])
+
+
+def channel_case(case, n, seed=7, f=CHANNEL):
+    """Deposition in a 10 x 2 x 4 mm channel: floor, ceiling and side walls, open ends; n particles
+    (log-normal, median 6 um, gsd 1.8, clipped to 2-40 um) released in the gas at rest relative to it.
+    Returns the particles dict (x, v, d)."""
+    rng = np.random.default_rng(seed)
+    x = np.column_stack([rng.uniform(0.5e-3, 5e-3, n), rng.uniform(0.3e-3, 1.9e-3, n), rng.uniform(2e-4, 3.8e-3, n)])
+    d = np.clip(6e-6 * np.exp(np.log(1.8) * rng.standard_normal(n)), 2e-6, 4e-5)
+    p = dict(x=x, d=d, U=channel_flow(x, f))
+    impact_box(case, (0, 0, 0), (f["L"], f["H"], f["Z"]), f["cells"], walls=("ymin", "ymax", "zmin", "zmax"),
+               U=lambda c: channel_flow(c, f), drag=True, end_time=f["T"], dt=1e-4, nu=f["nu"],
+               rho_gas=f["rho_gas"], particles=p)
+    return p

@@ -178,15 +178,6 @@ def test_plugin_decisions_equal_python_criterion(plugin_lib, tmp_path):
     assert fates(log)["ymin"] == (int(stick.sum()), int(n - stick.sum()))
 
 
-FLOW_CASE = dict(L=1e-2, H=2e-3, Z=4e-3, U0=2.0, W=0.1)
-
-
-def channel_flow(c):
-    f = FLOW_CASE
-    return np.column_stack([f["U0"] * c[:, 1] / f["H"], -f["W"] * (1 + 0.5 * np.sin(np.pi * c[:, 0] / f["L"])),
-                            0 * c[:, 0]])
-
-
 @foam
 def test_tracker_matches_openfoam_with_the_plugin(plugin_lib, tmp_path, capsys):
     """Same case, same particles: deposited fraction per patch within statistical error; wall times."""
@@ -194,17 +185,10 @@ def test_tracker_matches_openfoam_with_the_plugin(plugin_lib, tmp_path, capsys):
     from agglo import Material
     from coupling import cases, track
     from coupling.plugin import configure
-    f = FLOW_CASE
+    f = cases.CHANNEL
     n = 3000
-    rng = np.random.default_rng(7)
-    x = np.column_stack([rng.uniform(0.5e-3, 5e-3, n), rng.uniform(0.3e-3, 1.9e-3, n), rng.uniform(2e-4, 3.8e-3, n)])
-    d = np.clip(6e-6 * np.exp(np.log(1.8) * rng.standard_normal(n)), 2e-6, 4e-5)
-    v = channel_flow(x)
     case = str(tmp_path / "channel")
-    walls = ("ymin", "ymax", "zmin", "zmax")
-    T, nu, rho_g = 0.05, 1.5e-5, 1.2
-    cases.impact_box(case, (0, 0, 0), (f["L"], f["H"], f["Z"]), (20, 8, 8), walls=walls, U=channel_flow, drag=True,
-                     end_time=T, dt=1e-4, nu=nu, rho_gas=rho_g, particles=dict(x=x, d=d, U=v))
+    p = cases.channel_case(case, n)
     mat = Material().with_(rho=2500.0)
     configure(case, plugin_lib, material=mat)
     t0 = time.perf_counter()
@@ -213,36 +197,61 @@ def test_tracker_matches_openfoam_with_the_plugin(plugin_lib, tmp_path, capsys):
     fo = fates(log)
     esc = int(re.findall(r"Parcel fate: system \(number, mass\)\s+- escape\s+=\s+(\d+)", log)[-1])
     # OpenFOAM has no slip correction: compare with mean free path 0 (its sphereDrag adds Re^(2/3)/6, < 2% here)
+    x, v, d = p["x"], p["U"], p["d"]
     track.track(case, x[:10], v[:10], d[:10], 1e-4, material=mat)           # compile / load the cache
     t0 = time.perf_counter()
-    res = track.track(case, x, v, d, T, material=mat, viscosity=nu * rho_g, mean_free_path=0.0)
+    res = track.track(case, x, v, d, f["T"], material=mat, viscosity=f["nu"] * f["rho_gas"], mean_free_path=0.0)
     t_track = time.perf_counter() - t0
     p_foam = fo["ymin"][0] / n
     p_ours = res["patches"]["ymin"]["stick"] / n
     sigma = np.sqrt(p_foam * (1 - p_foam) / n)
     with capsys.disabled():
-        print(f"\n  tracker vs OpenFOAM ({n} particles, {T} s): deposited on ymin {p_ours:.4f} vs {p_foam:.4f} "
+        print(f"\n  tracker vs OpenFOAM ({n} particles, {f['T']} s): deposited on ymin {p_ours:.4f} vs {p_foam:.4f} "
               f"(+-{sigma:.4f}); escaped {res['escaped']} vs {esc}; wall time {t_track:.3f} s (tracking "
               f"{res['wall_time_s']:.3f} s) vs {t_foam:.3f} s")
     assert 0.2 < p_foam < 0.9
     assert abs(p_ours - p_foam) < 3 * sigma
     assert abs(res["escaped"] - esc) < 3 * np.sqrt(n * 0.25)
-    for w in walls[1:]:
+    for w in ("ymax", "zmin", "zmax"):
         assert abs(res["patches"][w]["stick"] - fo[w][0]) < 3 * np.sqrt(max(fo[w][0], 4))
     assert t_track < t_foam
     # results as an OpenFOAM cloud (read back) and VTK
     s = track.write_results(res, case, str(tmp_path / "track_out"))
-    c = read_cloud_pyvista(case, "aggloTracked", T)
+    c = read_cloud_pyvista(case, "aggloTracked", f["T"])
     assert c.n_points == n - res["escaped"]
     assert int((c["active"] == 0).sum()) == res["deposited"] == s["deposited"]
     assert os.path.getsize(tmp_path / "track_out" / "particles.vtu") > 0
 
 
 @foam
+def test_plugin_in_an_mppic_cloud_and_registrations(plugin_lib, tmp_path):
+    """MPPICFoam (basicKinematicMPPICCloud) selects and runs the model on its tutorial for two steps; the
+    library registers the model for all three cloud types."""
+    from coupling.cases import run_foam
+    from coupling.plugin import configure
+    case = str(tmp_path / "mppic")
+    shutil.copytree(f"{EXAMPLES}/lagrangian/MPPICFoam/injectionChannel", case)
+    subprocess.run("gunzip -f constant/*.gz system/*.gz", shell=True, cwd=case, check=True)
+    run_foam(["blockMesh"], case)
+    ctl = os.path.join(case, "system", "controlDict")
+    txt = re.sub(r"(?m)^endTime\s+[^;]+;", "endTime 0.0002;", open(ctl).read())   # the tutorial's own
+    open(ctl, "w").write(txt)                                 # set-up steps are not shipped: two steps run
+    assert "basicKinematicMPPICCloud" in configure(case, plugin_lib)
+    log = run_foam(["MPPICFoam"], case)
+    assert "Selecting patch interaction model aggloCriterion" in log
+    assert "walls" in fates(log) and sum(fates(log)["walls"]) > 0
+    syms = subprocess.run(["nm", "-DC", plugin_lib], capture_output=True, text=True).stdout
+    for parcel in ("KinematicParcel", "CollidingParcel<Foam::KinematicParcel", "MPPICParcel<Foam::KinematicParcel"):
+        assert re.search(rf"AggloCriterion<Foam::KinematicCloud<Foam::Cloud<Foam::{parcel}<Foam::particle>.*::typeName",
+                         syms), parcel
+
+
+@foam
 def test_track_cli_and_sample_grid(tmp_path, capsys):
     from agglo.fluid import flow_grid
     from coupling import cases
-    f = FLOW_CASE
+    from coupling.cases import channel_flow
+    f = cases.CHANNEL
     case = str(tmp_path / "c")
     cases.impact_box(case, (0, 0, 0), (f["L"], f["H"], f["Z"]), (20, 8, 8), walls=("ymin",), U=channel_flow)
     rng = np.random.default_rng(1)
