@@ -22,7 +22,7 @@ from .contact import layout as L
 from .contact.params import jkr_scales
 from .contact.wrench import NW as NMECH, W_ND, W_NEL, W_QD, W_QS, W_RD, W_RS, W_TD, W_TS
 from .fluid import FLOWS
-from .partition import carry_history, cell_counts, pair_list, particle_pairs
+from .partition import PB, carry_history, cell_counts, pair_list, particle_pairs
 
 
 class System:
@@ -74,6 +74,10 @@ class System:
         self.wrel = np.zeros((N, NWl, 2))
         self.wslip = np.zeros((N, NWl, 4))
         self.dbuf = np.zeros(N)
+        # per-particle wall/body powers (only when the scene has walls or body forces)
+        self.wpart = np.zeros((N if self.pieces["walls"] or self.pieces["gravity"] or self.pieces["drag"]
+                               or self.pieces["brownian"] else 0, NMECH + 1))
+        self.trav = np.zeros(2)         # displacement bound since the last list build; rebuild flag
         self.pairs = np.zeros((0, 2), np.int64)
         self._alloc_pairs(0)
         self.xref = self.x.copy()
@@ -157,7 +161,7 @@ class System:
         self.ptj = np.zeros((P, 3))
         self.prel = np.zeros((P, 2))
         self.pslip = np.zeros((P, 4))
-        self.ppart = np.zeros((P, NMECH))
+        self.ppart = np.zeros(((P + PB - 1) // PB, NMECH))      # per-block power sums
 
     def rebuild(self):
         reach, rmax = self.reach()
@@ -180,6 +184,7 @@ class System:
             raise RuntimeError(f"{lost} bonded pairs fell out of the neighbour list (cutoff too short)")
         self.csr = particle_pairs(new, self.N)
         self.xref = self.x.copy()
+        self.trav[:] = 0.0
         self.rebuilds += 1
 
     def fold_pair_tallies(self):
@@ -205,20 +210,12 @@ class System:
                           self.ph, self.pp, self.pg, self.pn, *self.csr, self.pf, self.pti, self.ptj, self.prel,
                           self.pslip, self.wgeom, self.wmat, self.wh, self.wpp, self.wg, self.wn, self.wrel,
                           self.wslip, self.gvec, self.fp, self.grid, self.gas, self.seed, self.lo, self.Lb,
-                          self.periodic, self.xref, self.work, self.dbuf, self.ppart)
+                          self.periodic, self.xref, self.work, self.dbuf, self.ppart, self.wpart, self.trav)
             done += s
             self.step += s
             self.time = self.step * self.dt
-            if done < nsteps or s and self._needs_rebuild():
+            if self.trav[1]:
                 self.rebuild()
-
-    def _needs_rebuild(self):
-        d = self.x - self.xref
-        for kk in range(3):
-            if self.periodic[kk]:
-                d[:, kk] -= self.Lb[kk] * np.floor(d[:, kk] / self.Lb[kk] + 0.5)
-        d2 = (d[self.alive] ** 2).sum(1)
-        return d2.size and d2.max() > (0.5 * self.skin) ** 2
 
     def _first_forces(self):
         """Forces at the initial state: both passes with no kick and no spring advance (dt = 0 there)."""
@@ -226,12 +223,13 @@ class System:
         zero = np.zeros_like(self.F)
         k.pair_pass(self.x, self.v, self.w, zero, zero, self.invm, self.invI, 0.0, self.r, self.mat, self.mp,
                     self.pairs, self.ph, self.pp, self.pg, self.pn, self.lo, self.Lb, self.periodic, 0.0, self.pf,
-                    self.pti, self.ptj, self.prel, self.pslip)
+                    self.pti, self.ptj, self.prel, self.pslip, 0, self.ppart)
         self.F[:], self.T[:] = 0.0, 0.0
         k.particle_pass(self.x, self.v, self.w, self.r, self.invm, self.invI, self.mat, self.alive, self.mp,
                         *self.csr, self.pf, self.pti, self.ptj, self.wgeom, self.wmat, self.wh, self.wpp, self.wg,
                         self.wn, self.wrel, self.wslip, self.F, self.T, self.fb, self.gvec, self.fp, self.grid,
-                        self.gas, self.step, self.seed, self.dt, False)
+                        self.gas, self.step, self.seed, self.dt, False, False, self.lo, self.Lb, self.periodic, 0,
+                        self.wpart, self.dbuf)
 
     # ------------------------------------------------------------------ diagnostics
     def kinetic(self):

@@ -17,10 +17,19 @@ import numpy as np
 from numba import njit, prange
 
 
+PB = 64     # pairs per block of the many-body pair loops (fixed blocks: sums independent of thread count)
+
+
 @njit(cache=True)
-def min_image(d, k, L, periodic):
-    if periodic[k]:
-        d -= L[k] * np.floor(d / L[k] + 0.5)
+def min_image(d, L, periodic):
+    """Minimum image of a separation d along an axis of length L, for |d| <= L (both points in the box, or a
+    displacement shorter than the box): a compare and an add, no division or floor. Scalars only: a helper
+    taking arrays pays reference counting on every call in a hot loop."""
+    if periodic:
+        if d > 0.5 * L:
+            d -= L
+        elif d < -0.5 * L:
+            d += L
     return d
 
 
@@ -89,7 +98,7 @@ def _scan(i, x, r, cid, start, parts, lo, L, ncell, periodic, reach, out, n0, wr
                         continue
                     d2 = 0.0
                     for k in range(3):
-                        d = min_image(x[j, k] - x[i, k], k, L, periodic)
+                        d = min_image(x[j, k] - x[i, k], L[k], periodic[k])
                         d2 += d * d
                     lim = r[i] + r[j] + reach
                     if d2 < lim * lim:

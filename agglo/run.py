@@ -22,7 +22,7 @@ from .output import plots, read_h5, write_h5, write_pvd, write_vtu
 
 CHECK = 200
 STATE_ARRAYS = ("x", "v", "w", "F", "T", "fb", "r", "invm", "invI", "mat", "alive", "wh", "wpp", "wg", "wn",
-                "wrel", "wslip", "pairs", "ph", "pp", "pg", "pn", "prel", "pslip", "xref", "work", "totals")
+                "wrel", "wslip", "pairs", "ph", "pp", "pg", "pn", "prel", "pslip", "xref", "trav", "work", "totals")
 
 
 class Runner:
@@ -227,9 +227,9 @@ class Runner:
         s.mat = s.mat.astype(np.int64)
         s.alive = s.alive.astype(np.bool_)
         s.pairs = s.pairs.astype(np.int64)
-        from .partition import particle_pairs
+        from .partition import PB, particle_pairs
         s.pf, s.pti, s.ptj = (np.zeros((len(s.pairs), 3)) for _ in range(3))
-        s.ppart = np.zeros((len(s.pairs), s.ppart.shape[1]))
+        s.ppart = np.zeros(((len(s.pairs) + PB - 1) // PB, s.ppart.shape[1]))
         s.csr = particle_pairs(s.pairs, s.N)
         s.step, s.time, s.count, s.rebuilds = int(meta["step"]), float(meta["time"]), int(meta["count"]), \
             int(meta["rebuilds"])

@@ -21,7 +21,7 @@ from agglo.contact.params import fill_params as _fill_py
 from agglo.contact.wrench import NW as NMECH, body_wrench, mechanism_powers, relative_kinematics
 from agglo.fluid import K_B, cunningham_nb, normal_deviate
 from agglo.materials import effective_pair as _eff_py
-from agglo.partition import min_image
+from agglo.partition import PB, min_image
 from agglo.walls import CYLINDER, wall_contact, wall_gap
 
 fill_params = njit(cache=True)(_fill_py)
@@ -46,12 +46,10 @@ def form_contact(p, h, g, r1, m1, r2, m2, wall_radius):
 
 
 @njit(cache=True)
-def evaluate(p, h, g, delta, n, ri, rj, vi_p, vj_p, wi_p, wj_p, vi_d, vj_d, wi_d, wj_d, dt, new, rel):
-    """One contact: law (or first touch), then the break test. Returns 1 if the bond broke."""
-    vs = np.empty(3)
-    wr = np.empty(3)
-    vsd = np.empty(3)
-    wrd = np.empty(3)
+def evaluate(p, h, g, delta, n, ri, rj, vi_p, vj_p, wi_p, wj_p, vi_d, vj_d, wi_d, wj_d, dt, new, rel, sc):
+    """One contact: law (or first touch), then the break test. Returns 1 if the bond broke. ``sc`` (4, 3)
+    is the caller's scratch (no allocation per contact)."""
+    vs, wr, vsd, wrd = sc[0], sc[1], sc[2], sc[3]
     relative_kinematics(n, ri, rj, vi_d, vj_d, wi_d, wj_d, vsd, wrd)
     vn = relative_kinematics(n, ri, rj, vi_p, vj_p, wi_p, wj_p, vs, wr)
     if new:
@@ -69,55 +67,106 @@ def evaluate(p, h, g, delta, n, ri, rj, vi_p, vj_p, wi_p, wj_p, vi_d, vj_d, wi_d
     return 0
 
 
+@njit(cache=True)
+def boundary_velocity(a, b, v, F, invm, i, out):
+    """out = a v + b F/m for particle i (the half-kick velocity sums of the energy tally, formed from the
+    stored velocity and force)."""
+    for k in range(3):
+        out[k] = a * v[i, k] + b * F[i, k] * invm[i]
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def pair_pass(x, v, w, F, T, invm, invI, h, r, mat, mp, pairs, ph, pp, pg, pn, lo, Lb, periodic, dt, pf, pti, ptj,
-              prel, pslip):
-    """Contacts of the listed pairs. v, w hold the drift velocities; the dampers' predictor
-    v + F/m h (h = dt/2, F of the previous evaluation) is formed here, only for pairs in contact."""
-    for q in prange(pairs.shape[0]):
-        i, j = pairs[q, 0], pairs[q, 1]
-        d0 = min_image(x[j, 0] - x[i, 0], 0, Lb, periodic)
-        d1 = min_image(x[j, 1] - x[i, 1], 1, Lb, periodic)
-        d2 = min_image(x[j, 2] - x[i, 2], 2, Lb, periodic)
-        dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        delta = r[i] + r[j] - dist
-        hh, g, p = ph[q], pg[q], pp[q]
-        new = False
-        if hh[L.H_BOND] == 0.0:
-            if delta < 0.0:
-                for k in range(3):
-                    pf[q, k] = 0.0
-                    pti[q, k] = 0.0
-                    ptj[q, k] = 0.0
-                continue
-            form_contact(p, hh, g, r[i], mp[mat[i]], r[j], mp[mat[j]], 0.0)
-            new = True
-        n = np.empty(3)
-        n[0], n[1], n[2] = d0 / dist, d1 / dist, d2 / dist
-        vip, vjp, wip, wjp = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
-        for k in range(3):
-            vip[k] = v[i, k] + F[i, k] * invm[i] * h
-            vjp[k] = v[j, k] + F[j, k] * invm[j] * h
-            wip[k] = w[i, k] + T[i, k] * invI[i] * h
-            wjp[k] = w[j, k] + T[j, k] * invI[j] * h
-        evaluate(p, hh, g, delta, n, r[i], r[j], vip, vjp, wip, wjp, v[i], v[j], w[i], w[j], dt, new, prel[q])
-        pslip[q, 0] += g[L.G_DSLIDE]
-        pslip[q, 1] += g[L.G_DROLL]
-        pslip[q, 2] += g[L.G_DTWIST]
-        pslip[q, 3] += g[L.G_ST] + g[L.G_SR] + g[L.G_SQ]
-        body_wrench(g, n, r[i], r[j], pf[q], pti[q], ptj[q])
-        pn[q, 0], pn[q, 1], pn[q, 2] = n[0], n[1], n[2]
+              prel, pslip, power, part):
+    """Contacts of the listed pairs. v, w hold the drift velocities v_n+1/2 and F, T the forces of the
+    previous evaluation (state n); the dampers' predictor v + F/m h is formed here, only for pairs in contact.
+
+    Before a pair is re-evaluated, the power of its state-n forces is taken: ``power`` 1 is the opening half
+    kick of the first step of a call, against v_n + v_n+1/2 = 2 v - h F/m; 2 is a step boundary inside a
+    call, the previous closing half kick plus this opening one, against 4 v_n = 4 v - 4 h F/m (powers are
+    linear in the velocities); 0 (initial forces) none. The pairs go in fixed blocks of PB (prange over
+    blocks); each block's power sum goes to ``part[block]`` and the blocks are summed in order: the same
+    result for any thread count. Returns the summed powers."""
+    a, b = (2.0, -h) if power == 1 else (4.0, -4.0 * h)
+    P = pairs.shape[0]
+    nb = (P + PB - 1) // PB
+    for blk in prange(nb):
+        acc = np.zeros(NMECH)
+        pw = np.empty(NMECH)
+        sc = np.empty((13, 3))           # scratch for the block: no allocation per pair
+        vi, vj, wi, wj, vs, wr, n = sc[4], sc[5], sc[6], sc[7], sc[8], sc[9], sc[10]
+        vip, vjp, wip, wjp = sc[4], sc[5], sc[6], sc[7]
+        for q in range(blk * PB, min(P, (blk + 1) * PB)):
+            i, j = pairs[q, 0], pairs[q, 1]
+            hh, g, p = ph[q], pg[q], pp[q]
+            if power > 0 and not (g[L.G_A] == 0.0 and g[L.G_FNE] == 0.0):
+                boundary_velocity(a, b, v, F, invm, i, vi)
+                boundary_velocity(a, b, v, F, invm, j, vj)
+                boundary_velocity(a, b, w, T, invI, i, wi)
+                boundary_velocity(a, b, w, T, invI, j, wj)
+                vn = relative_kinematics(pn[q], r[i], r[j], vi, vj, wi, wj, vs, wr)
+                mechanism_powers(g, pn[q], vn, vs, wr, pw)
+                for k in range(NMECH):
+                    acc[k] += pw[k]
+            d0 = min_image(x[j, 0] - x[i, 0], Lb[0], periodic[0])
+            d1 = min_image(x[j, 1] - x[i, 1], Lb[1], periodic[1])
+            d2 = min_image(x[j, 2] - x[i, 2], Lb[2], periodic[2])
+            dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            delta = r[i] + r[j] - dist
+            new = False
+            if hh[L.H_BOND] == 0.0:
+                if delta < 0.0:
+                    for k in range(3):
+                        pf[q, k] = 0.0
+                        pti[q, k] = 0.0
+                        ptj[q, k] = 0.0
+                    continue
+                form_contact(p, hh, g, r[i], mp[mat[i]], r[j], mp[mat[j]], 0.0)
+                new = True
+            n[0], n[1], n[2] = d0 / dist, d1 / dist, d2 / dist
+            for k in range(3):
+                vip[k] = v[i, k] + F[i, k] * invm[i] * h
+                vjp[k] = v[j, k] + F[j, k] * invm[j] * h
+                wip[k] = w[i, k] + T[i, k] * invI[i] * h
+                wjp[k] = w[j, k] + T[j, k] * invI[j] * h
+            evaluate(p, hh, g, delta, n, r[i], r[j], vip, vjp, wip, wjp, v[i], v[j], w[i], w[j], dt, new, prel[q],
+                     sc[:4])
+            pslip[q, 0] += g[L.G_DSLIDE]
+            pslip[q, 1] += g[L.G_DROLL]
+            pslip[q, 2] += g[L.G_DTWIST]
+            pslip[q, 3] += g[L.G_ST] + g[L.G_SR] + g[L.G_SQ]
+            body_wrench(g, n, r[i], r[j], pf[q], pti[q], ptj[q])
+            pn[q, 0], pn[q, 1], pn[q, 2] = n[0], n[1], n[2]
+        for k in range(NMECH):
+            part[blk, k] = acc[k]
+    tot = np.zeros(NMECH)
+    if power > 0:
+        for blk in range(nb):
+            for k in range(NMECH):
+                tot[k] += part[blk, k]
+    return tot
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, csr_sgn, pf, pti, ptj,
-                  wgeom, wmat, wh, wpp, wg, wn, wrel, wslip, F, T, fb, gvec, fp, grid, gas, step, seed, dt, kick):
+                  wgeom, wmat, wh, wpp, wg, wn, wrel, wslip, F, T, fb, gvec, fp, grid, gas, step, seed, dt, kick,
+                  drift, lo, Lb, periodic, power, wpart, dbuf):
     """Per particle: gather its pair forces, its wall contacts, body forces, then (if kick) the closing half
     kick v += F/m dt/2 in place (v, w hold the drift velocities on entry; the dampers' predictor
-    v + F_old/m dt/2 is formed first, as scalars). Each iteration writes only its own rows."""
+    v + F_old/m dt/2 is formed first, as scalars); then (if drift) the next step's opening half kick and
+    drift (periodic wrap), with |v|^2 in dbuf for the neighbour-list check. One pass over the particles
+    per step instead of two. Walls and body forces: the power of their state-n forces is taken first, as
+    in pair_pass (``power``), per particle into ``wpart``. Each iteration writes only its own rows.
+    Returns (the summed wall and body-force powers, the largest |v|^2 after the drift)."""
     zero = np.zeros(3)
     h = 0.5 * dt
+    a, b = (2.0, -h) if power == 1 else (4.0, -4.0 * h)
+    ck = (h if kick else 0.0) + (h if drift else 0.0)      # closing plus next opening half kick
+    cx = dt if drift else 0.0
     for i in prange(x.shape[0]):
+        if HAS_WALLS or HAS_BODY:  # noqa: F821
+            if power > 0:
+                old_state_power(i, a, b, alive, wg, wn, r, v, w, F, T, invm, invI, fb, wpart[i])
         vp0 = v[i, 0] + F[i, 0] * invm[i] * h
         vp1 = v[i, 1] + F[i, 1] * invm[i] * h
         vp2 = v[i, 2] + F[i, 2] * invm[i] * h
@@ -129,6 +178,7 @@ def particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, cs
             T[i, k] = 0.0
             if HAS_BODY:  # noqa: F821   (no body forces: fb is never touched)
                 fb[i, k] = 0.0
+        dbuf[i] = 0.0
         if not alive[i]:
             continue
         for t in range(csr_start[i], csr_start[i + 1]):
@@ -159,7 +209,7 @@ def particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, cs
                 vpi = np.array([vp0, vp1, vp2])
                 wpi = np.array([wp0, wp1, wp2])
                 evaluate(p, hh, g, delta, n, r[i], 0.0, vpi, zero, wpi, zero, v[i], zero, w[i], zero, dt,
-                         new, wrel[i, s])
+                         new, wrel[i, s], np.empty((4, 3)))
                 wslip[i, s, 0] += g[L.G_DSLIDE]
                 wslip[i, s, 1] += g[L.G_DROLL]
                 wslip[i, s, 2] += g[L.G_DTWIST]
@@ -193,39 +243,94 @@ def particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, cs
             amp = math.sqrt(2.0 * K_B * gas[3] * 6.0 * math.pi * gas[0] * r[i] / cc / dt)
             for k in range(3):
                 fb[i, k] += amp * normal_deviate(seed, step, i, k)
-        for k in range(3):
+        v2 = 0.0
+        for k in range(3):          # kicks and drift as coefficients: no branch in the loop
             if HAS_BODY:  # noqa: F821
                 F[i, k] += fb[i, k]
-            if kick:
-                v[i, k] += F[i, k] * invm[i] * h
-                w[i, k] += T[i, k] * invI[i] * h
+            v[i, k] += F[i, k] * invm[i] * ck
+            w[i, k] += T[i, k] * invI[i] * ck
+            x[i, k] = wrap(x[i, k] + v[i, k] * cx, lo[k], Lb[k], periodic[k])
+            v2 += v[i, k] * v[i, k]
+        dbuf[i] = v2
+    tot = np.zeros(NMECH + 1)
+    if HAS_WALLS or HAS_BODY:  # noqa: F821
+        if power > 0:
+            for i in range(x.shape[0]):       # serial sum: the same order whatever the thread count
+                for k in range(NMECH + 1):
+                    tot[k] += wpart[i, k]
+    return tot, (dbuf.max() if drift and x.shape[0] else 0.0)
+
+
+@njit(cache=True)
+def old_state_power(i, a, b, alive, wg, wn, r, v, w, F, T, invm, invI, fb, out):
+    """Particle i's wall-contact and body-force powers of state n against a v + b F/m (see pair_pass)."""
+    for k in range(NMECH + 1):
+        out[k] = 0.0
+    if not alive[i]:
+        return
+    vi = np.empty(3)
+    wi = np.empty(3)
+    boundary_velocity(a, b, v, F, invm, i, vi)
+    boundary_velocity(a, b, w, T, invI, i, wi)
+    for k in range(3):
+        out[NMECH] += fb[i, k] * vi[k]
+    if HAS_WALLS:  # noqa: F821
+        zero = np.zeros(3)
+        vs = np.empty(3)
+        wr = np.empty(3)
+        P = np.empty(NMECH)
+        for s in range(wg.shape[1]):
+            g = wg[i, s]
+            if g[L.G_A] == 0.0 and g[L.G_FNE] == 0.0:
+                continue
+            vn = relative_kinematics(wn[i, s], r[i], 0.0, vi, zero, wi, zero, vs, wr)
+            mechanism_powers(g, wn[i, s], vn, vs, wr, P)
+            for k in range(NMECH):
+                out[k] += P[k]
+
+
+@njit(cache=True)
+def wrap(xk, lo, L, periodic):
+    """A coordinate back into [lo, lo + L) on a periodic axis (a particle moves far less than an edge per
+    step). Scalars only (see partition.min_image)."""
+    if periodic:
+        if xk >= lo + L:
+            xk -= L
+        elif xk < lo:
+            xk += L
+    return xk
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def pair_power(pairs, pg, pn, r, v, w, F, T, invm, invI, c, part):
     """Sum over contacts of each mechanism's power against the half-kick velocity sums ``2 v + c F/m``
-    (c = +dt/2 before the first kick: v_n + v_h; c = -dt/2 after the closing kick: v_h + v_n+1).
-    ``part`` (P, NMECH) is a caller-owned buffer: per-pair powers, then summed in a fixed order."""
-    tot = np.zeros(NMECH)
+    (here c = -dt/2 after the closing kick of a call's last step: v_h + v_n+1), in the blocks of pair_pass."""
     P = pairs.shape[0]
-    for q in prange(P):
-        g = pg[q]
-        if g[L.G_A] == 0.0 and g[L.G_FNE] == 0.0:
+    nb = (P + PB - 1) // PB
+    for blk in prange(nb):
+        acc = np.zeros(NMECH)
+        pw = np.empty(NMECH)
+        sc = np.empty((6, 3))
+        vi, vj, wi, wj, vs, wr = sc[0], sc[1], sc[2], sc[3], sc[4], sc[5]
+        for q in range(blk * PB, min(P, (blk + 1) * PB)):
+            g = pg[q]
+            if g[L.G_A] == 0.0 and g[L.G_FNE] == 0.0:
+                continue
+            i, j = pairs[q, 0], pairs[q, 1]
+            boundary_velocity(2.0, c, v, F, invm, i, vi)
+            boundary_velocity(2.0, c, v, F, invm, j, vj)
+            boundary_velocity(2.0, c, w, T, invI, i, wi)
+            boundary_velocity(2.0, c, w, T, invI, j, wj)
+            vn = relative_kinematics(pn[q], r[i], r[j], vi, vj, wi, wj, vs, wr)
+            mechanism_powers(g, pn[q], vn, vs, wr, pw)
             for k in range(NMECH):
-                part[q, k] = 0.0
-            continue
-        i, j = pairs[q, 0], pairs[q, 1]
-        vi = 2.0 * v[i] + c * F[i] * invm[i]
-        vj = 2.0 * v[j] + c * F[j] * invm[j]
-        wi = 2.0 * w[i] + c * T[i] * invI[i]
-        wj = 2.0 * w[j] + c * T[j] * invI[j]
-        vs = np.empty(3)
-        wr = np.empty(3)
-        vn = relative_kinematics(pn[q], r[i], r[j], vi, vj, wi, wj, vs, wr)
-        mechanism_powers(g, pn[q], vn, vs, wr, part[q])
-    for q in range(P):          # serial sum: the same order whatever the thread count
+                acc[k] += pw[k]
         for k in range(NMECH):
-            tot[k] += part[q, k]
+            part[blk, k] = acc[k]
+    tot = np.zeros(NMECH)
+    for blk in range(nb):
+        for k in range(NMECH):
+            tot[k] += part[blk, k]
     return tot
 
 
@@ -261,49 +366,65 @@ def wall_power(alive, wg, wn, r, v, w, F, T, invm, invI, c, fb):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def kick_drift(x, v, w, F, T, invm, invI, alive, dt, lo, Lb, periodic, xref, dmax):
-    """One pass: half kick in place (v, w become the drift velocities) and drift x (periodic wrap);
-    returns the largest squared displacement since the last list build."""
+def kick_drift(x, v, w, F, T, invm, invI, alive, dt, lo, Lb, periodic, dbuf):
+    """The first step of a call: half kick in place (v, w become the drift velocities) and drift x
+    (periodic wrap); returns the largest |v|^2."""
     for i in prange(x.shape[0]):
-        dmax[i] = 0.0
-        if not alive[i]:
-            continue
+        v2 = 0.0
+        if alive[i]:
+            for k in range(3):
+                v[i, k] += F[i, k] * invm[i] * 0.5 * dt
+                w[i, k] += T[i, k] * invI[i] * 0.5 * dt
+                x[i, k] = wrap(x[i, k] + v[i, k] * dt, lo[k], Lb[k], periodic[k])
+                v2 += v[i, k] * v[i, k]
+        dbuf[i] = v2
+    return dbuf.max() if x.shape[0] else 0.0
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def max_displacement2(x, xref, alive, Lb, periodic, dbuf):
+    """The largest squared displacement since the last list build (minimum image)."""
+    for i in prange(x.shape[0]):
         d2 = 0.0
-        for k in range(3):
-            v[i, k] += F[i, k] * invm[i] * 0.5 * dt
-            w[i, k] += T[i, k] * invI[i] * 0.5 * dt
-            x[i, k] += v[i, k] * dt
-            if periodic[k]:                     # a particle moves far less than a box edge per step
-                if x[i, k] >= lo[k] + Lb[k]:
-                    x[i, k] -= Lb[k]
-                elif x[i, k] < lo[k]:
-                    x[i, k] += Lb[k]
-            dd = min_image(x[i, k] - xref[i, k], k, Lb, periodic)
-            d2 += dd * dd
-        dmax[i] = d2
-    return dmax.max() if x.shape[0] else 0.0
+        if alive[i]:
+            for k in range(3):
+                dd = min_image(x[i, k] - xref[i, k], Lb[k], periodic[k])
+                d2 += dd * dd
+        dbuf[i] = d2
+    return dbuf.max() if x.shape[0] else 0.0
 
 
 @njit(cache=True)
 def advance(nsteps, step0, dt, skin, x, v, w, F, T, fb, r, invm, invI, mat, alive, mp, pairs, ph, pp, pg, pn,
             csr_start, csr_idx, csr_sgn, pf, pti, ptj, prel, pslip, wgeom, wmat, wh, wpp, wg, wn, wrel, wslip,
-            gvec, fp, grid, gas, seed, lo, Lb, periodic, xref, work, dbuf, part):
-    """Up to nsteps kick-drift-kick steps; stops early (returns steps done) when the list needs a rebuild.
-    Only x, v, w, F, T are stepped: every velocity the energy work and the dampers need is linear in v and F
-    and is formed where it is used (v_n + v_h = 2 v_n + F_n h/m; v_h + v_n+1 = 2 v_n+1 - F_n+1 h/m;
-    predictor v_h + F_n h/m), which saves four (N,3) arrays of memory traffic per step."""
+            gvec, fp, grid, gas, seed, lo, Lb, periodic, xref, work, dbuf, part, wpart, trav):
+    """Up to nsteps kick-drift-kick steps; stops early (returns steps done, trav[1] = 1) when the list needs
+    a rebuild. Only x, v, w, F, T are stepped: every velocity the energy work and the dampers need is linear
+    in v and F and is formed where it is used. Two passes per step: pair_pass, then particle_pass (gather,
+    closing kick, and the next step's opening kick and drift).
+
+    Neighbour-list check: trav[0] bounds every particle's displacement since the last build by the sum of
+    max|v| dt over the steps; only when that bound passes skin/2 is the exact displacement computed (and
+    the bound reset to it). The rebuild step is the same as with an exact check every step."""
     h = 0.5 * dt
+    half = 0.5 * skin
+    trav[1] = 0.0
+    vmax2 = kick_drift(x, v, w, F, T, invm, invI, alive, dt, lo, Lb, periodic, dbuf)
     for s in range(nsteps):
-        work[:NMECH] += pair_power(pairs, pg, pn, r, v, w, F, T, invm, invI, h, part) * 0.25 * dt
-        work += wall_power(alive, wg, wn, r, v, w, F, T, invm, invI, h, fb) * 0.25 * dt
-        dmax2 = kick_drift(x, v, w, F, T, invm, invI, alive, dt, lo, Lb, periodic, xref, dbuf)
-        pair_pass(x, v, w, F, T, invm, invI, h, r, mat, mp, pairs, ph, pp, pg, pn, lo, Lb, periodic, dt, pf, pti, ptj,
-                  prel, pslip)
-        particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, csr_sgn, pf, pti, ptj,
-                      wgeom, wmat, wh, wpp, wg, wn, wrel, wslip, F, T, fb, gvec, fp, grid, gas, step0 + s, seed, dt,
-                      True)
-        work[:NMECH] += pair_power(pairs, pg, pn, r, v, w, F, T, invm, invI, -h, part) * 0.25 * dt
-        work += wall_power(alive, wg, wn, r, v, w, F, T, invm, invI, -h, fb) * 0.25 * dt
-        if dmax2 > (0.5 * skin) ** 2:
+        trav[0] += math.sqrt(vmax2) * dt
+        if trav[0] > half:
+            trav[0] = math.sqrt(max_displacement2(x, xref, alive, Lb, periodic, dbuf))
+        last = s == nsteps - 1 or trav[0] > half
+        pw = 1 if s == 0 else 2
+        work[:NMECH] += pair_pass(x, v, w, F, T, invm, invI, h, r, mat, mp, pairs, ph, pp, pg, pn, lo, Lb, periodic,
+                                  dt, pf, pti, ptj, prel, pslip, pw, part) * 0.25 * dt
+        wp, vmax2 = particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, csr_sgn, pf, pti, ptj,
+                                  wgeom, wmat, wh, wpp, wg, wn, wrel, wslip, F, T, fb, gvec, fp, grid, gas, step0 + s,
+                                  seed, dt, True, not last, lo, Lb, periodic, pw, wpart, dbuf)
+        work += wp * 0.25 * dt
+        if last:                          # the closing half kick's power of the last step
+            work[:NMECH] += pair_power(pairs, pg, pn, r, v, w, F, T, invm, invI, -h, part) * 0.25 * dt
+            work += wall_power(alive, wg, wn, r, v, w, F, T, invm, invI, -h, fb) * 0.25 * dt
+            trav[1] = 1.0 if trav[0] > half else 0.0
             return s + 1
     return nsteps
