@@ -162,6 +162,7 @@ class System:
         self.prel = np.zeros((P, 2))
         self.pslip = np.zeros((P, 4))
         self.ppart = np.zeros(((P + PB - 1) // PB, NMECH))      # per-block power sums
+        self.pbond = np.zeros(P, np.bool_)                       # = ph[:, H_BOND] > 0, kept by pair_pass
 
     def rebuild(self):
         reach, rmax = self.reach()
@@ -179,6 +180,7 @@ class System:
         self._alloc_pairs(P)
         for src, dst in ((old[1], self.ph), (old[2], self.pp), (old[3], self.pg), (old[4], self.pn)):
             carry_history(old[0], src, new, self.N, dst)
+        self.pbond[:] = self.ph[:, L.H_BOND] > 0
         lost = int(old[1][:, L.H_BOND].sum() - self.ph[:, L.H_BOND].sum()) if len(old[1]) else 0
         if lost:
             raise RuntimeError(f"{lost} bonded pairs fell out of the neighbour list (cutoff too short)")
@@ -210,7 +212,8 @@ class System:
                           self.ph, self.pp, self.pg, self.pn, *self.csr, self.pf, self.pti, self.ptj, self.prel,
                           self.pslip, self.wgeom, self.wmat, self.wh, self.wpp, self.wg, self.wn, self.wrel,
                           self.wslip, self.gvec, self.fp, self.grid, self.gas, self.seed, self.lo, self.Lb,
-                          self.periodic, self.xref, self.work, self.dbuf, self.ppart, self.wpart, self.trav)
+                          self.periodic, self.xref, self.work, self.dbuf, self.ppart, self.wpart, self.trav,
+                          self.pbond)
             done += s
             self.step += s
             self.time = self.step * self.dt
@@ -223,7 +226,7 @@ class System:
         zero = np.zeros_like(self.F)
         k.pair_pass(self.x, self.v, self.w, zero, zero, self.invm, self.invI, 0.0, self.r, self.mat, self.mp,
                     self.pairs, self.ph, self.pp, self.pg, self.pn, self.lo, self.Lb, self.periodic, 0.0, self.pf,
-                    self.pti, self.ptj, self.prel, self.pslip, 0, self.ppart)
+                    self.pti, self.ptj, self.prel, self.pslip, 0, self.ppart, self.pbond)
         self.F[:], self.T[:] = 0.0, 0.0
         k.particle_pass(self.x, self.v, self.w, self.r, self.invm, self.invI, self.mat, self.alive, self.mp,
                         *self.csr, self.pf, self.pti, self.ptj, self.wgeom, self.wmat, self.wh, self.wpp, self.wg,

@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit, prange
 
 
-PB = 64     # pairs per block of the many-body pair loops (fixed blocks: sums independent of thread count)
+PB = 256     # pairs per block of the many-body pair loops (fixed blocks: sums independent of thread count)
 
 
 @njit(cache=True)
@@ -62,50 +62,76 @@ def build_cells(x, alive, lo, L, ncell):
 
 
 @njit(cache=True)
-def _scan(i, x, r, cid, start, parts, lo, L, ncell, periodic, reach, out, n0, write):
-    """Partners j > i of particle i within r_i + r_j + reach; writes them at out[n0:] if write."""
+def _neighbour_cell(own, t, n, periodic):
+    """Cell index along one axis for candidate t (0, 1, 2 = own - 1, own, own + 1), wrapped when periodic,
+    -1 past a wall; an axis with fewer than 3 cells is scanned whole, each cell once (t < n)."""
+    if n < 3:
+        return t if t < n else -1
+    q = own + t - 1
+    if q < 0:
+        return q + n if periodic else -1
+    if q >= n:
+        return q - n if periodic else -1
+    return q
+
+
+@njit(cache=True, inline="always")
+def _scan_range(i, t0, t1, xi0, xi1, xi2, ri, x, r, parts, L, periodic, reach, out, n0, n, write):
+    """Partners j > i among parts[t0:t1]; returns the running count n. Inlined (arrays in a call cost)."""
+    for t in range(t0, t1):
+        j = parts[t]
+        if j <= i:
+            continue
+        d0 = min_image(x[j, 0] - xi0, L[0], periodic[0])
+        d1 = min_image(x[j, 1] - xi1, L[1], periodic[1])
+        d2 = min_image(x[j, 2] - xi2, L[2], periodic[2])
+        lim = ri + r[j] + reach
+        if d0 * d0 + d1 * d1 + d2 * d2 < lim * lim:
+            if write:
+                out[n0 + n, 0] = i
+                out[n0 + n, 1] = j
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def _scan(i, x, r, cid, start, parts, L, ncell, periodic, reach, out, n0, write):
+    """Partners j > i of particle i within r_i + r_j + reach; writes them at out[n0:] if write.
+    The 3 x 3 neighbour columns are scanned as contiguous runs of cells along z (cells are numbered z
+    fastest): one particle range per column instead of one per cell. No allocation (the scans run in
+    parallel)."""
     c = cid[i]
-    cz = c % ncell[2]
-    cy = (c // ncell[2]) % ncell[1]
-    cx = c // (ncell[1] * ncell[2])
+    nz = ncell[2]
+    cz = c % nz
+    cy = (c // nz) % ncell[1]
+    cx = c // (ncell[1] * nz)
     n = 0
-    # candidate cell indices per axis: c-1, c, c+1 (wrapped when periodic, dropped at a wall); an axis
-    # with fewer than 3 cells is scanned whole, each cell once
-    cand = np.full((3, 3), -1, np.int64)
-    own = (cx, cy, cz)
-    for k in range(3):
-        if ncell[k] < 3:
-            for t in range(ncell[k]):
-                cand[k, t] = t
-        else:
-            for t in range(3):
-                qk = own[k] + t - 1
-                if qk < 0 or qk >= ncell[k]:
-                    if not periodic[k]:
-                        continue
-                    qk %= ncell[k]
-                cand[k, t] = qk
+    xi0, xi1, xi2, ri = x[i, 0], x[i, 1], x[i, 2], r[i]
     for a in range(3):
+        qa = _neighbour_cell(cx, a, ncell[0], periodic[0])
+        if qa < 0:
+            continue
         for b in range(3):
-            for e in range(3):
-                q = (cand[0, a], cand[1, b], cand[2, e])
-                if q[0] < 0 or q[1] < 0 or q[2] < 0:
-                    continue
-                cc = (q[0] * ncell[1] + q[1]) * ncell[2] + q[2]
-                for t in range(start[cc], start[cc + 1]):
-                    j = parts[t]
-                    if j <= i:
-                        continue
-                    d2 = 0.0
-                    for k in range(3):
-                        d = min_image(x[j, k] - x[i, k], L[k], periodic[k])
-                        d2 += d * d
-                    lim = r[i] + r[j] + reach
-                    if d2 < lim * lim:
-                        if write:
-                            out[n0 + n, 0] = i
-                            out[n0 + n, 1] = j
-                        n += 1
+            qb = _neighbour_cell(cy, b, ncell[1], periodic[1])
+            if qb < 0:
+                continue
+            base = (qa * ncell[1] + qb) * nz
+            if nz < 3:
+                lo_z, hi_z = 0, nz - 1
+            else:
+                lo_z, hi_z = cz - 1, cz + 1
+                if lo_z < 0:
+                    lo_z = 0
+                    if periodic[2]:         # the wrapped cell at the far end
+                        n = _scan_range(i, start[base + nz - 1], start[base + nz], xi0, xi1, xi2, ri, x, r, parts,
+                                        L, periodic, reach, out, n0, n, write)
+                if hi_z >= nz:
+                    hi_z = nz - 1
+                    if periodic[2]:
+                        n = _scan_range(i, start[base], start[base + 1], xi0, xi1, xi2, ri, x, r, parts, L,
+                                        periodic, reach, out, n0, n, write)
+            n = _scan_range(i, start[base + lo_z], start[base + hi_z + 1], xi0, xi1, xi2, ri, x, r, parts, L,
+                            periodic, reach, out, n0, n, write)
     return n
 
 
@@ -118,19 +144,23 @@ def pair_list(x, r, alive, lo, L, periodic, reach, ncell):
     dummy = np.empty((0, 2), np.int64)
     for i in prange(N):
         if alive[i]:
-            cnt[i + 1] = _scan(i, x, r, cid, start, parts, lo, L, ncell, periodic, reach, dummy, 0, False)
+            cnt[i + 1] = _scan(i, x, r, cid, start, parts, L, ncell, periodic, reach, dummy, 0, False)
     for i in range(N):
         cnt[i + 1] += cnt[i]
     out = np.empty((cnt[N], 2), np.int64)
     for i in prange(N):
         if alive[i]:
-            _scan(i, x, r, cid, start, parts, lo, L, ncell, periodic, reach, out, cnt[i], True)
+            _scan(i, x, r, cid, start, parts, L, ncell, periodic, reach, out, cnt[i], True)
     # within each i the partners come cell by cell: sort each slice by j for a canonical order
-    for i in prange(N):
+    for i in prange(N):         # insertion sort: a particle has a handful of partners
         s, e = cnt[i], cnt[i + 1]
-        if e - s > 1:
-            js = np.sort(out[s:e, 1])
-            out[s:e, 1] = js
+        for u in range(s + 1, e):
+            j = out[u, 1]
+            t = u - 1
+            while t >= s and out[t, 1] > j:
+                out[t + 1, 1] = out[t, 1]
+                t -= 1
+            out[t + 1, 1] = j
     return out
 
 

@@ -227,9 +227,11 @@ class Runner:
         s.mat = s.mat.astype(np.int64)
         s.alive = s.alive.astype(np.bool_)
         s.pairs = s.pairs.astype(np.int64)
+        from .contact import layout as L
         from .partition import PB, particle_pairs
         s.pf, s.pti, s.ptj = (np.zeros((len(s.pairs), 3)) for _ in range(3))
         s.ppart = np.zeros(((len(s.pairs) + PB - 1) // PB, s.ppart.shape[1]))
+        s.pbond = s.ph[:, L.H_BOND] > 0
         s.csr = particle_pairs(s.pairs, s.N)
         s.step, s.time, s.count, s.rebuilds = int(meta["step"]), float(meta["time"]), int(meta["count"]), \
             int(meta["rebuilds"])

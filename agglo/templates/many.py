@@ -77,7 +77,7 @@ def boundary_velocity(a, b, v, F, invm, i, out):
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def pair_pass(x, v, w, F, T, invm, invI, h, r, mat, mp, pairs, ph, pp, pg, pn, lo, Lb, periodic, dt, pf, pti, ptj,
-              prel, pslip, power, part):
+              prel, pslip, power, part, pbond):
     """Contacts of the listed pairs. v, w hold the drift velocities v_n+1/2 and F, T the forces of the
     previous evaluation (state n); the dampers' predictor v + F/m h is formed here, only for pairs in contact.
 
@@ -86,7 +86,9 @@ def pair_pass(x, v, w, F, T, invm, invI, h, r, mat, mp, pairs, ph, pp, pg, pn, l
     call, the previous closing half kick plus this opening one, against 4 v_n = 4 v - 4 h F/m (powers are
     linear in the velocities); 0 (initial forces) none. The pairs go in fixed blocks of PB (prange over
     blocks); each block's power sum goes to ``part[block]`` and the blocks are summed in order: the same
-    result for any thread count. Returns the summed powers."""
+    result for any thread count. ``pbond`` (P,) bool mirrors ph[:, H_BOND] (set here when a bond forms or
+    breaks): most listed pairs are apart, and one byte per pair is all they cost to skip. Returns the summed
+    powers."""
     a, b = (2.0, -h) if power == 1 else (4.0, -4.0 * h)
     P = pairs.shape[0]
     nb = (P + PB - 1) // PB
@@ -98,8 +100,10 @@ def pair_pass(x, v, w, F, T, invm, invI, h, r, mat, mp, pairs, ph, pp, pg, pn, l
         vip, vjp, wip, wjp = sc[4], sc[5], sc[6], sc[7]
         for q in range(blk * PB, min(P, (blk + 1) * PB)):
             i, j = pairs[q, 0], pairs[q, 1]
-            hh, g, p = ph[q], pg[q], pp[q]
-            if power > 0 and not (g[L.G_A] == 0.0 and g[L.G_FNE] == 0.0):
+            bonded = pbond[q]
+            # a pair bonded after the last evaluation is one whose state-n forces do work (a break zeroes them)
+            if power > 0 and bonded:
+                g = pg[q]
                 boundary_velocity(a, b, v, F, invm, i, vi)
                 boundary_velocity(a, b, v, F, invm, j, vj)
                 boundary_velocity(a, b, w, T, invI, i, wi)
@@ -111,26 +115,27 @@ def pair_pass(x, v, w, F, T, invm, invI, h, r, mat, mp, pairs, ph, pp, pg, pn, l
             d0 = min_image(x[j, 0] - x[i, 0], Lb[0], periodic[0])
             d1 = min_image(x[j, 1] - x[i, 1], Lb[1], periodic[1])
             d2 = min_image(x[j, 2] - x[i, 2], Lb[2], periodic[2])
-            dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            delta = r[i] + r[j] - dist
+            d2sum = d0 * d0 + d1 * d1 + d2 * d2
+            rs = r[i] + r[j]
             new = False
-            if hh[L.H_BOND] == 0.0:
-                if delta < 0.0:
-                    for k in range(3):
-                        pf[q, k] = 0.0
-                        pti[q, k] = 0.0
-                        ptj[q, k] = 0.0
-                    continue
-                form_contact(p, hh, g, r[i], mp[mat[i]], r[j], mp[mat[j]], 0.0)
+            if not bonded:
+                if d2sum > rs * rs:
+                    continue        # apart (no square root); pf, pti, ptj of an unbonded pair are zero
+                form_contact(pp[q], ph[q], pg[q], r[i], mp[mat[i]], r[j], mp[mat[j]], 0.0)
                 new = True
+                pbond[q] = True
+            dist = math.sqrt(d2sum)
+            delta = rs - dist
+            hh, g, p = ph[q], pg[q], pp[q]
             n[0], n[1], n[2] = d0 / dist, d1 / dist, d2 / dist
             for k in range(3):
                 vip[k] = v[i, k] + F[i, k] * invm[i] * h
                 vjp[k] = v[j, k] + F[j, k] * invm[j] * h
                 wip[k] = w[i, k] + T[i, k] * invI[i] * h
                 wjp[k] = w[j, k] + T[j, k] * invI[j] * h
-            evaluate(p, hh, g, delta, n, r[i], r[j], vip, vjp, wip, wjp, v[i], v[j], w[i], w[j], dt, new, prel[q],
-                     sc[:4])
+            if evaluate(p, hh, g, delta, n, r[i], r[j], vip, vjp, wip, wjp, v[i], v[j], w[i], w[j], dt, new, prel[q],
+                        sc[:4]):
+                pbond[q] = False
             pslip[q, 0] += g[L.G_DSLIDE]
             pslip[q, 1] += g[L.G_DROLL]
             pslip[q, 2] += g[L.G_DTWIST]
@@ -173,24 +178,35 @@ def particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, cs
         wp0 = w[i, 0] + T[i, 0] * invI[i] * h
         wp1 = w[i, 1] + T[i, 1] * invI[i] * h
         wp2 = w[i, 2] + T[i, 2] * invI[i] * h
-        for k in range(3):
-            F[i, k] = 0.0
-            T[i, k] = 0.0
-            if HAS_BODY:  # noqa: F821   (no body forces: fb is never touched)
+        # the new force and torque accumulate in scalars and are stored once
+        f0 = f1 = f2 = t0 = t1 = t2 = 0.0
+        if HAS_BODY:  # noqa: F821   (no body forces: fb is never touched)
+            for k in range(3):
                 fb[i, k] = 0.0
-        dbuf[i] = 0.0
         if not alive[i]:
+            for k in range(3):
+                F[i, k] = 0.0
+                T[i, k] = 0.0
+            dbuf[i] = 0.0
+            continue
+        if not (HAS_WALLS or HAS_BODY) and csr_start[i] == csr_start[i + 1]:  # noqa: F821
+            # a free particle (no listed pair; a bond is always listed and an unbonded pair's force is
+            # zero): F = T = 0 already, v and w do not change; only the drift. Most particles of a dilute
+            # scene take this path, which reads x and v only.
+            v2 = 0.0
+            for k in range(3):
+                x[i, k] = wrap(x[i, k] + v[i, k] * cx, lo[k], Lb[k], periodic[k])
+                v2 += v[i, k] * v[i, k]
+            dbuf[i] = v2
             continue
         for t in range(csr_start[i], csr_start[i + 1]):
             q = csr_idx[t]
             if csr_sgn[t] > 0:
-                for k in range(3):
-                    F[i, k] += pf[q, k]
-                    T[i, k] += pti[q, k]
+                f0, f1, f2 = f0 + pf[q, 0], f1 + pf[q, 1], f2 + pf[q, 2]
+                t0, t1, t2 = t0 + pti[q, 0], t1 + pti[q, 1], t2 + pti[q, 2]
             else:
-                for k in range(3):
-                    F[i, k] -= pf[q, k]
-                    T[i, k] += ptj[q, k]
+                f0, f1, f2 = f0 - pf[q, 0], f1 - pf[q, 1], f2 - pf[q, 2]
+                t0, t1, t2 = t0 + ptj[q, 0], t1 + ptj[q, 1], t2 + ptj[q, 2]
         if HAS_WALLS:  # noqa: F821
             for s in range(wgeom.shape[0]):
                 hh = wh[i, s]
@@ -218,9 +234,9 @@ def particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, cs
                 Tw = np.empty(3)
                 Tj = np.empty(3)
                 body_wrench(g, n, r[i], 0.0, Fw, Tw, Tj)
+                f0, f1, f2 = f0 + Fw[0], f1 + Fw[1], f2 + Fw[2]
+                t0, t1, t2 = t0 + Tw[0], t1 + Tw[1], t2 + Tw[2]
                 for k in range(3):
-                    F[i, k] += Fw[k]
-                    T[i, k] += Tw[k]
                     wn[i, s, k] = n[k]
         m = 1.0 / invm[i]
         if HAS_GRAVITY:  # noqa: F821
@@ -243,10 +259,12 @@ def particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, cs
             amp = math.sqrt(2.0 * K_B * gas[3] * 6.0 * math.pi * gas[0] * r[i] / cc / dt)
             for k in range(3):
                 fb[i, k] += amp * normal_deviate(seed, step, i, k)
+        if HAS_BODY:  # noqa: F821
+            f0, f1, f2 = f0 + fb[i, 0], f1 + fb[i, 1], f2 + fb[i, 2]
+        F[i, 0], F[i, 1], F[i, 2] = f0, f1, f2
+        T[i, 0], T[i, 1], T[i, 2] = t0, t1, t2
         v2 = 0.0
         for k in range(3):          # kicks and drift as coefficients: no branch in the loop
-            if HAS_BODY:  # noqa: F821
-                F[i, k] += fb[i, k]
             v[i, k] += F[i, k] * invm[i] * ck
             w[i, k] += T[i, k] * invI[i] * ck
             x[i, k] = wrap(x[i, k] + v[i, k] * cx, lo[k], Lb[k], periodic[k])
@@ -397,7 +415,7 @@ def max_displacement2(x, xref, alive, Lb, periodic, dbuf):
 @njit(cache=True)
 def advance(nsteps, step0, dt, skin, x, v, w, F, T, fb, r, invm, invI, mat, alive, mp, pairs, ph, pp, pg, pn,
             csr_start, csr_idx, csr_sgn, pf, pti, ptj, prel, pslip, wgeom, wmat, wh, wpp, wg, wn, wrel, wslip,
-            gvec, fp, grid, gas, seed, lo, Lb, periodic, xref, work, dbuf, part, wpart, trav):
+            gvec, fp, grid, gas, seed, lo, Lb, periodic, xref, work, dbuf, part, wpart, trav, pbond):
     """Up to nsteps kick-drift-kick steps; stops early (returns steps done, trav[1] = 1) when the list needs
     a rebuild. Only x, v, w, F, T are stepped: every velocity the energy work and the dampers need is linear
     in v and F and is formed where it is used. Two passes per step: pair_pass, then particle_pass (gather,
@@ -417,7 +435,7 @@ def advance(nsteps, step0, dt, skin, x, v, w, F, T, fb, r, invm, invI, mat, aliv
         last = s == nsteps - 1 or trav[0] > half
         pw = 1 if s == 0 else 2
         work[:NMECH] += pair_pass(x, v, w, F, T, invm, invI, h, r, mat, mp, pairs, ph, pp, pg, pn, lo, Lb, periodic,
-                                  dt, pf, pti, ptj, prel, pslip, pw, part) * 0.25 * dt
+                                  dt, pf, pti, ptj, prel, pslip, pw, part, pbond) * 0.25 * dt
         wp, vmax2 = particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, csr_sgn, pf, pti, ptj,
                                   wgeom, wmat, wh, wpp, wg, wn, wrel, wslip, F, T, fb, gvec, fp, grid, gas, step0 + s,
                                   seed, dt, True, not last, lo, Lb, periodic, pw, wpart, dbuf)
