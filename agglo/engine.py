@@ -75,8 +75,8 @@ class System:
         self.wslip = np.zeros((N, NWl, 4))
         self.dbuf = np.zeros(N)
         # per-particle wall/body powers (only when the scene has walls or body forces)
-        self.wpart = np.zeros((N if self.pieces["walls"] or self.pieces["gravity"] or self.pieces["drag"]
-                               or self.pieces["brownian"] else 0, NMECH + 1))
+        self.wpart = np.zeros(((N + PB - 1) // PB if self.pieces["walls"] or self.pieces["gravity"]
+                               or self.pieces["drag"] or self.pieces["brownian"] else 0, NMECH + 1))
         self.trav = np.zeros(2)         # displacement bound since the last list build; rebuild flag
         self.pairs = np.zeros((0, 2), np.int64)
         self._alloc_pairs(0)

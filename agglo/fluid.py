@@ -24,23 +24,24 @@ Flows ``u(x)`` (``FLOWS``), each a numba function of the position and a paramete
 import math
 
 import numpy as np
-from numba import njit
+
+from .jit import hot
 
 K_B = 1.380649e-23
 
 
-@njit(cache=True)
+@hot
 def flow_uniform(x, fp, grid, u):
     u[0], u[1], u[2] = fp[0], fp[1], fp[2]
 
 
-@njit(cache=True)
+@hot
 def flow_shear(x, fp, grid, u):
     u[0] = u[1] = u[2] = 0.0
     u[int(fp[2])] = fp[0] * x[int(fp[1])]
 
 
-@njit(cache=True)
+@hot
 def flow_stagnation(x, fp, grid, u):
     u[0] = u[1] = u[2] = 0.0
     n, t = int(fp[1]), int(fp[2])
@@ -48,7 +49,7 @@ def flow_stagnation(x, fp, grid, u):
     u[t] = fp[0] * (x[t] - fp[4])
 
 
-@njit(cache=True)
+@hot
 def flow_cylinder(x, fp, grid, u):
     U, Rc = fp[0], fp[1]
     X, Y = x[0] - fp[2], x[1] - fp[3]
@@ -62,7 +63,7 @@ def flow_cylinder(x, fp, grid, u):
     u[1] = -U * 2.0 * k * X * Y
 
 
-@njit(cache=True)
+@hot
 def flow_grid(x, fp, grid, u):
     nx, ny, nz = grid.shape[0], grid.shape[1], grid.shape[2]
     fx, fy, fz = (x[0] - fp[0]) / fp[3], (x[1] - fp[1]) / fp[4], (x[2] - fp[2]) / fp[5]
@@ -89,10 +90,10 @@ def cunningham(r, mfp):
     return 1.0 + kn * (1.257 + 0.4 * math.exp(-1.1 / kn)) if mfp > 0 else 1.0
 
 
-cunningham_nb = njit(cache=True)(cunningham)
+cunningham_nb = hot(cunningham)
 
 
-@njit(cache=True)
+@hot
 def splitmix(z):
     z = (z + np.uint64(0x9E3779B97F4A7C15))
     z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
@@ -100,7 +101,7 @@ def splitmix(z):
     return z ^ (z >> np.uint64(31))
 
 
-@njit(cache=True)
+@hot
 def normal_deviate(seed, step, i, k):
     """A standard normal deviate that depends only on (seed, step, i, k) (Box-Muller on two uniforms)."""
     base = splitmix(np.uint64(seed) * np.uint64(0x100000001B3) + np.uint64(step))

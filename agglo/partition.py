@@ -16,11 +16,13 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .jit import hot
+
 
 PB = 256     # pairs per block of the many-body pair loops (fixed blocks: sums independent of thread count)
 
 
-@njit(cache=True)
+@hot
 def min_image(d, L, periodic):
     """Minimum image of a separation d along an axis of length L, for |d| <= L (both points in the box, or a
     displacement shorter than the box): a compare and an add, no division or floor. Scalars only: a helper
@@ -61,7 +63,7 @@ def build_cells(x, alive, lo, L, ncell):
     return count, parts, cid
 
 
-@njit(cache=True)
+@hot
 def _neighbour_cell(own, t, n, periodic):
     """Cell index along one axis for candidate t (0, 1, 2 = own - 1, own, own + 1), wrapped when periodic,
     -1 past a wall; an axis with fewer than 3 cells is scanned whole, each cell once (t < n)."""

@@ -11,12 +11,13 @@ curvature of a sphere on a cylinder is taken as that of a sphere on a sphere of 
 import math
 
 import numpy as np
-from numba import njit
+
+from .jit import hot
 
 PLANE, CYLINDER = 0, 1
 
 
-@njit(cache=True)
+@hot
 def wall_contact(wg, x, r, n):
     """Overlap of a sphere (centre x, radius r) with one wall; fills n (particle -> wall)."""
     if wg[0] == PLANE:
@@ -34,7 +35,7 @@ def wall_contact(wg, x, r, n):
     return r + wg[7] - rho
 
 
-@njit(cache=True)
+@hot
 def wall_gap(wg, x, r):
     """-overlap of a sphere with one wall, without the normal (the cheap test before a contact)."""
     if wg[0] == PLANE:

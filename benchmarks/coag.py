@@ -6,7 +6,8 @@
 The scene is the exact initial state of shared/bench (REF spheres, periodic cube); the model is the one the
 LAMMPS deck runs (JKR breaking at the force minimum, tsuji-type damping used literally, Mindlin tangential
 spring, twisting on, rolling off), dt = 1e-9 s. The JIT is warmed (and cached) before timing. When ``lmp``
-is on the PATH (Debian package ``lammps``) the same steps run in LAMMPS here and the ratio is printed.
+is on the PATH (Debian package ``lammps``) the same steps run in LAMMPS here (on 1 .. --threads MPI ranks) and
+the ratios to the same rank count and to LAMMPS's best are printed.
 ``--scale N`` also times an N-particle replica (the scene tiled) for the cost-growth figure.
 Prints us_per_particle_step, steps, threads, contacts_end, peak_rss_mb, memory per particle and contact.
 """
@@ -111,8 +112,16 @@ def main():
         reps = max(2, round((a.scale / len(d["radius"])) ** (1 / 3)))
         res["scaled"] = time_agglo(d, max(200, a.steps // 10), reps)
     res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    lm = time_lammps(a.scene, a.steps, a.threads) if a.lammps == "auto" else None
+    # LAMMPS on 1 .. threads MPI ranks; its best is the figure to beat (two ranks are not always faster)
+    runs = {n: time_lammps(a.scene, a.steps, n) for n in range(1, a.threads + 1)} if a.lammps == "auto" else {}
+    ok = {n: r for n, r in runs.items() if r and "seconds" in r}
+    lm = runs.get(a.threads)
     res["lammps"] = lm
+    res["lammps_by_ranks"] = runs
+    if ok:
+        best = min(ok, key=lambda n: ok[n]["us_per_particle_step"])
+        res["lammps_best"] = dict(ok[best], ranks=best)
+        res["ratio_agglo_over_lammps_best"] = ag["us_per_particle_step"] / ok[best]["us_per_particle_step"]
     if lm and "seconds" in lm:
         res["ratio_agglo_over_lammps"] = ag["us_per_particle_step"] / lm["us_per_particle_step"]
     if a.json:
@@ -134,6 +143,10 @@ def main():
               f"{lm['contacts_end']}; agglo/lammps = {res['ratio_agglo_over_lammps']:.2f}")
     else:
         print(f"lammps  failed: {lm['error']}")
+    if "lammps_best" in res:
+        b = res["lammps_best"]
+        print(f"lammps best on up to {a.threads} core(s): {b['us_per_particle_step']:.4f} us/particle-step with "
+              f"{b['ranks']} rank(s); agglo/lammps_best = {res['ratio_agglo_over_lammps_best']:.2f}")
 
 
 if __name__ == "__main__":

@@ -9,7 +9,6 @@ Forms used (all accepted by OpenFOAM v1912 and by pyvista's OpenFOAM reader):
 """
 from __future__ import annotations
 
-import os
 import re
 
 import numpy as np

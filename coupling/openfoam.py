@@ -173,7 +173,7 @@ def box_mesh_files(case, lo, hi):
     loc = "constant/polyMesh"
     write_case_file(os.path.join(pm, "points"), "vectorField", loc, "points", field_text(pts, "vector"))
     write_case_file(os.path.join(pm, "faces"), "faceList", loc, "faces",
-                    f"6\n(\n" + "\n".join(faces) + "\n)\n")
+                    "6\n(\n" + "\n".join(faces) + "\n)\n")
     write_case_file(os.path.join(pm, "owner"), "labelList", loc, "owner", field_text(np.zeros(6), "label"))
     write_case_file(os.path.join(pm, "neighbour"), "labelList", loc, "neighbour", "0\n(\n)\n")
     write_case_file(os.path.join(pm, "boundary"), "polyBoundaryMesh", loc, "boundary",

@@ -16,7 +16,7 @@ Either way :func:`dry_restitution` reports the realized value. e0 = 1 means no d
 import functools
 import math
 
-from numba import njit
+from ..jit import hot
 
 from .layout import P_EEFF, P_MEFF, P_ALPHA, G_FND, G_ETA
 
@@ -62,13 +62,13 @@ def dry_restitution(alpha_eff):
     return float(-sol.y_events[0][0][1])
 
 
-@njit(cache=True)
+@hot
 def damping_viscous(p, a, vn, g):
     eta = p[P_ALPHA] * math.sqrt(p[P_MEFF] * 4.0 / 3.0 * p[P_EEFF] * a)
     g[G_ETA] = eta
     g[G_FND] = eta * vn
 
 
-@njit(cache=True)
+@hot
 def damping_none(p, a, vn, g):
     pass

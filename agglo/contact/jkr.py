@@ -25,31 +25,31 @@ so Newton started at or above s_b converges monotonically from above -- never Na
 """
 import math
 
-from numba import njit
+from ..jit import hot
 
 from .layout import P_R, P_EEFF, P_GAMMA, P_C, P_K2, P_U0, H_A, H_UOFF, G_A, G_FNE, G_UN
 
 BREAK_MODES = ("overlap", "pulloff_force")
 
 
-@njit(cache=True)
+@hot
 def delta_of_a(a, R, c):
     return a * a / R - c * math.sqrt(a)
 
 
-@njit(cache=True)
+@hot
 def force_of_a(a, R, E, K2):
     return 4.0 * E * a ** 3 / (3.0 * R) - K2 * a ** 1.5
 
 
-@njit(cache=True)
+@hot
 def potential_raw(a, R, E, gamma):
     return (8.0 * E * a ** 5 / (15.0 * R * R)
             - 8.0 / 3.0 * math.sqrt(math.pi * gamma * E) * a ** 3.5 / R
             + 2.0 * math.pi * gamma * a * a)
 
 
-@njit(cache=True)
+@hot
 def contact_radius(delta, R, c, a_guess):
     """Largest real root a of delta = a^2/R - c sqrt(a); a_break-clamped below the turning point."""
     if c == 0.0:                               # Hertz: closed form
@@ -90,7 +90,7 @@ def landmarks(R, E, gamma, break_at="overlap"):
                 a_break=p[L.P_ABREAK], delta_break=p[L.P_DBREAK], U0=p[L.P_U0], U_break=p[L.P_UBREAK])
 
 
-@njit(cache=True)
+@hot
 def normal_jkr(p, h, delta, g):
     """Normal slot: contact radius, elastic force (repulsive > 0) and stored energy of the bonded branch.
 

@@ -3,7 +3,7 @@
 fill a contact's parameters when it forms (radii differ from pair to pair). One implementation."""
 import math
 
-from numba import njit
+from ..jit import hot
 
 from .layout import (P_A0, P_ABREAK, P_ALPHA, P_ATOUCH, P_C, P_DBREAK, P_DC, P_EEFF, P_FC, P_GAMMA, P_GEFF,
                      P_K2, P_MEFF, P_MU, P_R, P_U0, P_UBREAK, P_XICRIT)
@@ -17,7 +17,7 @@ def jkr_scales(R, E, gamma):
     return FC, a0, a0 * a0 / (2.0 * 6.0 ** (1.0 / 3.0) * R)
 
 
-jkr_scales_nb = njit(cache=True)(jkr_scales)      # the same function, for numba code (and fill_params)
+jkr_scales_nb = hot(jkr_scales)      # the same function, for numba code (and fill_params)
 
 
 def fill_params(p, R, meff, E, G, gamma, mu, xi, alpha, break_at_overlap):

@@ -11,13 +11,13 @@ Stored energy ``(k_R/R)|xi_R|^2/2``; stiffness-change work tallied (G_SR).
 """
 import math
 
-from numba import njit
+from ..jit import hot
 
 from .layout import P_R, P_K2, P_XICRIT, H_XR, H_A, G_ETA, G_MRS, G_MRD, G_UR, G_DROLL, G_SR
 from .sliding import keep_in_plane, spring_step_energy
 
 
-@njit(cache=True)
+@hot
 def rolling_spring(p, h, a, n, wrel, wrel_drift, dt, g):
     R = p[P_R]
     # k_R/R with k_R = 4 F_C (a/a0)^1.5 = 4 sqrt(pi gamma E*) a^1.5 (finite as gamma -> 0)
@@ -56,6 +56,6 @@ def rolling_spring(p, h, a, n, wrel, wrel_drift, dt, g):
     g[G_UR] = 0.5 * kap * (x0 * x0 + x1 * x1 + x2 * x2)
 
 
-@njit(cache=True)
+@hot
 def rolling_none(p, h, a, n, wrel, wrel_drift, dt, g):
     pass

@@ -13,12 +13,12 @@ work (:func:`spring_step_energy`), so the budget converges at second order; the 
 """
 import math
 
-from numba import njit
+from ..jit import hot
 
 from .layout import P_GEFF, P_FC, P_MU, H_XT, H_A, G_FNE, G_ETA, G_FTS, G_FTD, G_UT, G_DSLIDE, G_ST
 
 
-@njit(cache=True)
+@hot
 def keep_in_plane(h, i0, n):
     """Remove the normal part of the spring h[i0:i0+3] and rescale it to its old length."""
     x0, x1, x2 = h[i0], h[i0 + 1], h[i0 + 2]
@@ -35,7 +35,7 @@ def keep_in_plane(h, i0, n):
     return old * old if new > 0.0 else 0.0
 
 
-@njit(cache=True)
+@hot
 def spring_step_energy(k_old, k, o0, o1, o2, t0, t1, t2, n0, n1, n2):
     """(stiffness work, slip dissipation) of one spring step old -> trial -> new (after slip).
 
@@ -49,7 +49,7 @@ def spring_step_energy(k_old, k, o0, o1, o2, t0, t1, t2, n0, n1, n2):
     return S, D
 
 
-@njit(cache=True)
+@hot
 def sliding_spring(p, h, a, n, vs, vs_drift, dt, g):
     k = 8.0 * p[P_GEFF] * a
     k_old = 8.0 * p[P_GEFF] * h[H_A]
@@ -82,6 +82,6 @@ def sliding_spring(p, h, a, n, vs, vs_drift, dt, g):
     g[G_UT] = 0.5 * k * (h[H_XT] ** 2 + h[H_XT + 1] ** 2 + h[H_XT + 2] ** 2)
 
 
-@njit(cache=True)
+@hot
 def sliding_none(p, h, a, n, vs, vs_drift, dt, g):
     pass

@@ -5,14 +5,14 @@ Twist angle ``phi = int (omega_i - omega_j).n dt``; moment on i ``M_Q = -(k_Q ph
 on slip spring and dashpot are scaled onto the limit as in :mod:`.sliding`. Stored energy ``k_Q phi^2/2``; stiffness-change
 work tallied (G_SQ).
 """
-from numba import njit
+from ..jit import hot
 
 from .sliding import spring_step_energy
 
 from .layout import P_GEFF, P_FC, P_MU, H_PHI, H_A, G_FNE, G_ETA, G_MQS, G_MQD, G_UQ, G_DTWIST, G_SQ
 
 
-@njit(cache=True)
+@hot
 def twisting_spring(p, h, a, n, wrel, wrel_drift, dt, g):
     k = 4.0 * p[P_GEFF] * a ** 3
     k_old = 4.0 * p[P_GEFF] * h[H_A] ** 3
@@ -40,6 +40,6 @@ def twisting_spring(p, h, a, n, wrel, wrel_drift, dt, g):
     g[G_UQ] = 0.5 * k * phi * phi
 
 
-@njit(cache=True)
+@hot
 def twisting_none(p, h, a, n, wrel, wrel_drift, dt, g):
     pass

@@ -7,7 +7,7 @@ the sliding velocity ``vs = v_ij - vn n`` and ``wrel = w_i - w_j``. The power ea
 pair is then: normal ``-F vn``; tangential ``F_t . vs``; rolling ``M_R . wrel``; twisting ``M_Q (wrel . n)``.
 Both engines use exactly these two functions, so the kinematics and the energy tallies cannot drift apart.
 """
-from numba import njit
+from ..jit import hot
 
 from .layout import G_FNE, G_FND, G_FTS, G_FTD, G_MRS, G_MRD, G_MQS, G_MQD
 
@@ -16,7 +16,7 @@ W_NEL, W_ND, W_TS, W_TD, W_RS, W_RD, W_QS, W_QD = range(8)
 NW = 8
 
 
-@njit(cache=True)
+@hot
 def relative_kinematics(n, arm_i, arm_j, vi, vj, wi, wj, vs, wrel):
     """Fill vs (sliding velocity) and wrel; return the normal approach rate vn."""
     c0 = arm_i * wi[0] + arm_j * wj[0]
@@ -32,7 +32,7 @@ def relative_kinematics(n, arm_i, arm_j, vi, vj, wi, wj, vs, wrel):
     return vn
 
 
-@njit(cache=True)
+@hot
 def body_wrench(g, n, arm_i, arm_j, F, Ti, Tj):
     """Force on i (j gets -F) and the torques on i and j from the generalized forces g."""
     fn = g[G_FNE] + g[G_FND]
@@ -50,7 +50,7 @@ def body_wrench(g, n, arm_i, arm_j, F, Ti, Tj):
         Tj[d] = arm_j * c - m
 
 
-@njit(cache=True)
+@hot
 def mechanism_powers(g, n, vn, vs, wrel, P):
     """Power of each mechanism's generalized force against the given relative kinematics."""
     P[W_NEL] = -g[G_FNE] * vn

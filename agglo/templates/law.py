@@ -5,12 +5,12 @@ law(p, h, delta, n, vn, vs, vs_drift, wrel, wrel_drift, dt, g): the ``vn``/``vs`
 those at the evaluation time (dampers use them), the ``_drift`` ones those that moved the bodies over the
 last step (springs advance with them). Fills ``g`` (agglo/contact/layout.py) and updates the history ``h``.
 """
-from numba import njit
+from agglo.jit import hot
 
 from agglo.contact import layout as L
 
 
-@njit(cache=True)
+@hot
 def law(p, h, delta, n, vn, vs, vs_drift, wrel, wrel_drift, dt, g):
     a = normal(p, h, delta, g)  # noqa: F821 (bound by the generator)
     damp(p, a, vn, g)  # noqa: F821

@@ -15,6 +15,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from agglo.jit import hot
+
 from agglo.contact import layout as L
 from agglo.contact.damping import alpha_of_e as _alpha_py
 from agglo.contact.params import fill_params as _fill_py
@@ -24,14 +26,14 @@ from agglo.materials import effective_pair as _eff_py
 from agglo.partition import PB, min_image
 from agglo.walls import CYLINDER, wall_contact, wall_gap
 
-fill_params = njit(cache=True)(_fill_py)
-effective_pair = njit(cache=True)(_eff_py)
-alpha_of_e = njit(cache=True)(_alpha_py)
+fill_params = hot(_fill_py)
+effective_pair = hot(_eff_py)
+alpha_of_e = hot(_alpha_py)
 W_BODY = NMECH          # work slot of the body forces (gravity, drag, Brownian)
 R_HYST, R_SPRING = 0, 1
 
 
-@njit(cache=True)
+@hot
 def form_contact(p, h, g, r1, m1, r2, m2, wall_radius):
     """Fill p for a new contact (r2 = inf: wall; wall_radius > 0: cylinder) and reset its history."""
     R, meff, E, G, gam, e0, mu, xi = effective_pair(r1, m1[0], m1[1], m1[2], m1[3], m1[4], m1[5], m1[6],
@@ -45,7 +47,7 @@ def form_contact(p, h, g, r1, m1, r2, m2, wall_radius):
     h[L.H_A] = p[L.P_ATOUCH]
 
 
-@njit(cache=True)
+@hot
 def evaluate(p, h, g, delta, n, ri, rj, vi_p, vj_p, wi_p, wj_p, vi_d, vj_d, wi_d, wj_d, dt, new, rel, sc):
     """One contact: law (or first touch), then the break test. Returns 1 if the bond broke. ``sc`` (4, 3)
     is the caller's scratch (no allocation per contact)."""
@@ -67,7 +69,7 @@ def evaluate(p, h, g, delta, n, ri, rj, vi_p, vj_p, wi_p, wj_p, vi_d, vj_d, wi_d
     return 0
 
 
-@njit(cache=True)
+@hot
 def boundary_velocity(a, b, v, F, invm, i, out):
     """out = a v + b F/m for particle i (the half-kick velocity sums of the energy tally, formed from the
     stored velocity and force)."""
@@ -159,144 +161,150 @@ def particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, cs
     """Per particle: gather its pair forces, its wall contacts, body forces, then (if kick) the closing half
     kick v += F/m dt/2 in place (v, w hold the drift velocities on entry; the dampers' predictor
     v + F_old/m dt/2 is formed first, as scalars); then (if drift) the next step's opening half kick and
-    drift (periodic wrap), with |v|^2 in dbuf for the neighbour-list check. One pass over the particles
-    per step instead of two. Walls and body forces: the power of their state-n forces is taken first, as
-    in pair_pass (``power``), per particle into ``wpart``. Each iteration writes only its own rows.
-    Returns (the summed wall and body-force powers, the largest |v|^2 after the drift)."""
+    drift (periodic wrap). One pass over the particles per step. Walls and body forces: the power of
+    their state-n forces is taken first, as in pair_pass (``power``).
+
+    The particles go in fixed blocks of PB (prange over blocks): each block has its scratch (no allocation
+    per particle or contact), puts its power sum in ``wpart[block]`` and its largest |v|^2 after the drift in
+    ``dbuf[block]``; the blocks are summed in order (the same for any thread count). Each particle writes
+    only its own rows. Returns (the summed wall and body-force powers, the largest |v|^2)."""
     zero = np.zeros(3)
     h = 0.5 * dt
     a, b = (2.0, -h) if power == 1 else (4.0, -4.0 * h)
     ck = (h if kick else 0.0) + (h if drift else 0.0)      # closing plus next opening half kick
     cx = dt if drift else 0.0
-    for i in prange(x.shape[0]):
-        if HAS_WALLS or HAS_BODY:  # noqa: F821
-            if power > 0:
-                old_state_power(i, a, b, alive, wg, wn, r, v, w, F, T, invm, invI, fb, wpart[i])
-        vp0 = v[i, 0] + F[i, 0] * invm[i] * h
-        vp1 = v[i, 1] + F[i, 1] * invm[i] * h
-        vp2 = v[i, 2] + F[i, 2] * invm[i] * h
-        wp0 = w[i, 0] + T[i, 0] * invI[i] * h
-        wp1 = w[i, 1] + T[i, 1] * invI[i] * h
-        wp2 = w[i, 2] + T[i, 2] * invI[i] * h
-        # the new force and torque accumulate in scalars and are stored once
-        f0 = f1 = f2 = t0 = t1 = t2 = 0.0
-        if HAS_BODY:  # noqa: F821   (no body forces: fb is never touched)
-            for k in range(3):
-                fb[i, k] = 0.0
-        if not alive[i]:
-            for k in range(3):
-                F[i, k] = 0.0
-                T[i, k] = 0.0
-            dbuf[i] = 0.0
-            continue
-        if not (HAS_WALLS or HAS_BODY) and csr_start[i] == csr_start[i + 1]:  # noqa: F821
-            # a free particle (no listed pair; a bond is always listed and an unbonded pair's force is
-            # zero): F = T = 0 already, v and w do not change; only the drift. Most particles of a dilute
-            # scene take this path, which reads x and v only.
+    N = x.shape[0]
+    nb = (N + PB - 1) // PB
+    for blk in prange(nb):
+        sc = np.empty((16, 3))
+        u, n, vpi, wpi, Fw, Tw, Tj = sc[0], sc[1], sc[2], sc[3], sc[4], sc[5], sc[6]
+        esc = sc[7:11]
+        acc = np.zeros(NMECH + 1)
+        pw = np.empty(NMECH)
+        vmax2 = 0.0
+        for i in range(blk * PB, min(N, (blk + 1) * PB)):
+            if HAS_WALLS or HAS_BODY:  # noqa: F821
+                if power > 0 and alive[i]:
+                    old_state_power(i, a, b, wg, wn, r, v, w, F, T, invm, invI, fb, acc, pw, sc[11:16])
+            vp0 = v[i, 0] + F[i, 0] * invm[i] * h
+            vp1 = v[i, 1] + F[i, 1] * invm[i] * h
+            vp2 = v[i, 2] + F[i, 2] * invm[i] * h
+            wp0 = w[i, 0] + T[i, 0] * invI[i] * h
+            wp1 = w[i, 1] + T[i, 1] * invI[i] * h
+            wp2 = w[i, 2] + T[i, 2] * invI[i] * h
+            # the new force and torque accumulate in scalars and are stored once
+            f0 = f1 = f2 = t0 = t1 = t2 = 0.0
+            if HAS_BODY:  # noqa: F821   (no body forces: fb is never touched)
+                for k in range(3):
+                    fb[i, k] = 0.0
+            if not alive[i]:
+                for k in range(3):
+                    F[i, k] = 0.0
+                    T[i, k] = 0.0
+                continue
+            if not (HAS_WALLS or HAS_BODY) and csr_start[i] == csr_start[i + 1]:  # noqa: F821
+                # a free particle (no listed pair; a bond is always listed and an unbonded pair's force is
+                # zero): F = T = 0 already, v and w do not change; only the drift. Most particles of a dilute
+                # scene take this path, which reads x and v only.
+                v2 = 0.0
+                for k in range(3):
+                    x[i, k] = wrap(x[i, k] + v[i, k] * cx, lo[k], Lb[k], periodic[k])
+                    v2 += v[i, k] * v[i, k]
+                vmax2 = max(vmax2, v2)
+                continue
+            for t in range(csr_start[i], csr_start[i + 1]):
+                q = csr_idx[t]
+                if csr_sgn[t] > 0:
+                    f0, f1, f2 = f0 + pf[q, 0], f1 + pf[q, 1], f2 + pf[q, 2]
+                    t0, t1, t2 = t0 + pti[q, 0], t1 + pti[q, 1], t2 + pti[q, 2]
+                else:
+                    f0, f1, f2 = f0 - pf[q, 0], f1 - pf[q, 1], f2 - pf[q, 2]
+                    t0, t1, t2 = t0 + ptj[q, 0], t1 + ptj[q, 1], t2 + ptj[q, 2]
+            if HAS_WALLS:  # noqa: F821
+                for s in range(wgeom.shape[0]):
+                    hh = wh[i, s]
+                    if hh[L.H_BOND] == 0.0 and wall_gap(wgeom[s], x[i], r[i]) > 0.0:
+                        continue                    # cheap test first; arrays only for a real contact
+                    delta = wall_contact(wgeom[s], x[i], r[i], n)
+                    g, p = wg[i, s], wpp[i, s]
+                    new = False
+                    if hh[L.H_BOND] == 0.0:
+                        if delta < 0.0:
+                            continue
+                        rc = wgeom[s, 7] if wgeom[s, 0] == CYLINDER else 0.0
+                        form_contact(p, hh, g, r[i], mp[mat[i]], math.inf, mp[wmat[s]], rc)
+                        new = True
+                    vpi[0], vpi[1], vpi[2] = vp0, vp1, vp2
+                    wpi[0], wpi[1], wpi[2] = wp0, wp1, wp2
+                    evaluate(p, hh, g, delta, n, r[i], 0.0, vpi, zero, wpi, zero, v[i], zero, w[i], zero, dt,
+                             new, wrel[i, s], esc)
+                    wslip[i, s, 0] += g[L.G_DSLIDE]
+                    wslip[i, s, 1] += g[L.G_DROLL]
+                    wslip[i, s, 2] += g[L.G_DTWIST]
+                    wslip[i, s, 3] += g[L.G_ST] + g[L.G_SR] + g[L.G_SQ]
+                    body_wrench(g, n, r[i], 0.0, Fw, Tw, Tj)
+                    f0, f1, f2 = f0 + Fw[0], f1 + Fw[1], f2 + Fw[2]
+                    t0, t1, t2 = t0 + Tw[0], t1 + Tw[1], t2 + Tw[2]
+                    for k in range(3):
+                        wn[i, s, k] = n[k]
+            m = 1.0 / invm[i]
+            if HAS_GRAVITY:  # noqa: F821
+                for k in range(3):
+                    fb[i, k] += m * gvec[k]
+            if HAS_DRAG:  # noqa: F821
+                flow(x[i], fp, grid, u)  # noqa: F821
+                cc = cunningham_nb(r[i], gas[1])
+                f = 1.0
+                if FINITE_RE:  # noqa: F821
+                    rel = math.sqrt((u[0] - vp0) ** 2 + (u[1] - vp1) ** 2 + (u[2] - vp2) ** 2)
+                    f = 1.0 + 0.15 * (2.0 * r[i] * gas[2] * rel / gas[0]) ** 0.687
+                zeta = 6.0 * math.pi * gas[0] * r[i] / cc
+                fb[i, 0] += zeta * f * (u[0] - vp0)
+                fb[i, 1] += zeta * f * (u[1] - vp1)
+                fb[i, 2] += zeta * f * (u[2] - vp2)
+            if HAS_BROWNIAN:  # noqa: F821
+                cc = cunningham_nb(r[i], gas[1])
+                amp = math.sqrt(2.0 * K_B * gas[3] * 6.0 * math.pi * gas[0] * r[i] / cc / dt)
+                for k in range(3):
+                    fb[i, k] += amp * normal_deviate(seed, step, i, k)
+            if HAS_BODY:  # noqa: F821
+                f0, f1, f2 = f0 + fb[i, 0], f1 + fb[i, 1], f2 + fb[i, 2]
+            F[i, 0], F[i, 1], F[i, 2] = f0, f1, f2
+            T[i, 0], T[i, 1], T[i, 2] = t0, t1, t2
             v2 = 0.0
-            for k in range(3):
+            for k in range(3):          # kicks and drift as coefficients: no branch in the loop
+                v[i, k] += F[i, k] * invm[i] * ck
+                w[i, k] += T[i, k] * invI[i] * ck
                 x[i, k] = wrap(x[i, k] + v[i, k] * cx, lo[k], Lb[k], periodic[k])
                 v2 += v[i, k] * v[i, k]
-            dbuf[i] = v2
-            continue
-        for t in range(csr_start[i], csr_start[i + 1]):
-            q = csr_idx[t]
-            if csr_sgn[t] > 0:
-                f0, f1, f2 = f0 + pf[q, 0], f1 + pf[q, 1], f2 + pf[q, 2]
-                t0, t1, t2 = t0 + pti[q, 0], t1 + pti[q, 1], t2 + pti[q, 2]
-            else:
-                f0, f1, f2 = f0 - pf[q, 0], f1 - pf[q, 1], f2 - pf[q, 2]
-                t0, t1, t2 = t0 + ptj[q, 0], t1 + ptj[q, 1], t2 + ptj[q, 2]
-        if HAS_WALLS:  # noqa: F821
-            for s in range(wgeom.shape[0]):
-                hh = wh[i, s]
-                if hh[L.H_BOND] == 0.0 and wall_gap(wgeom[s], x[i], r[i]) > 0.0:
-                    continue                    # cheap test first; arrays only for a real contact
-                n = np.empty(3)
-                delta = wall_contact(wgeom[s], x[i], r[i], n)
-                g, p = wg[i, s], wpp[i, s]
-                new = False
-                if hh[L.H_BOND] == 0.0:
-                    if delta < 0.0:
-                        continue
-                    rc = wgeom[s, 7] if wgeom[s, 0] == CYLINDER else 0.0
-                    form_contact(p, hh, g, r[i], mp[mat[i]], math.inf, mp[wmat[s]], rc)
-                    new = True
-                vpi = np.array([vp0, vp1, vp2])
-                wpi = np.array([wp0, wp1, wp2])
-                evaluate(p, hh, g, delta, n, r[i], 0.0, vpi, zero, wpi, zero, v[i], zero, w[i], zero, dt,
-                         new, wrel[i, s], np.empty((4, 3)))
-                wslip[i, s, 0] += g[L.G_DSLIDE]
-                wslip[i, s, 1] += g[L.G_DROLL]
-                wslip[i, s, 2] += g[L.G_DTWIST]
-                wslip[i, s, 3] += g[L.G_ST] + g[L.G_SR] + g[L.G_SQ]
-                Fw = np.empty(3)
-                Tw = np.empty(3)
-                Tj = np.empty(3)
-                body_wrench(g, n, r[i], 0.0, Fw, Tw, Tj)
-                f0, f1, f2 = f0 + Fw[0], f1 + Fw[1], f2 + Fw[2]
-                t0, t1, t2 = t0 + Tw[0], t1 + Tw[1], t2 + Tw[2]
-                for k in range(3):
-                    wn[i, s, k] = n[k]
-        m = 1.0 / invm[i]
-        if HAS_GRAVITY:  # noqa: F821
-            for k in range(3):
-                fb[i, k] += m * gvec[k]
-        if HAS_DRAG:  # noqa: F821
-            u = np.empty(3)
-            flow(x[i], fp, grid, u)  # noqa: F821
-            cc = cunningham_nb(r[i], gas[1])
-            f = 1.0
-            if FINITE_RE:  # noqa: F821
-                rel = math.sqrt((u[0] - vp0) ** 2 + (u[1] - vp1) ** 2 + (u[2] - vp2) ** 2)
-                f = 1.0 + 0.15 * (2.0 * r[i] * gas[2] * rel / gas[0]) ** 0.687
-            zeta = 6.0 * math.pi * gas[0] * r[i] / cc
-            fb[i, 0] += zeta * f * (u[0] - vp0)
-            fb[i, 1] += zeta * f * (u[1] - vp1)
-            fb[i, 2] += zeta * f * (u[2] - vp2)
-        if HAS_BROWNIAN:  # noqa: F821
-            cc = cunningham_nb(r[i], gas[1])
-            amp = math.sqrt(2.0 * K_B * gas[3] * 6.0 * math.pi * gas[0] * r[i] / cc / dt)
-            for k in range(3):
-                fb[i, k] += amp * normal_deviate(seed, step, i, k)
-        if HAS_BODY:  # noqa: F821
-            f0, f1, f2 = f0 + fb[i, 0], f1 + fb[i, 1], f2 + fb[i, 2]
-        F[i, 0], F[i, 1], F[i, 2] = f0, f1, f2
-        T[i, 0], T[i, 1], T[i, 2] = t0, t1, t2
-        v2 = 0.0
-        for k in range(3):          # kicks and drift as coefficients: no branch in the loop
-            v[i, k] += F[i, k] * invm[i] * ck
-            w[i, k] += T[i, k] * invI[i] * ck
-            x[i, k] = wrap(x[i, k] + v[i, k] * cx, lo[k], Lb[k], periodic[k])
-            v2 += v[i, k] * v[i, k]
-        dbuf[i] = v2
+            vmax2 = max(vmax2, v2)
+        if HAS_WALLS or HAS_BODY:  # noqa: F821   (wpart has no rows otherwise)
+            for k in range(NMECH + 1):
+                wpart[blk, k] = acc[k]
+        dbuf[blk] = vmax2
     tot = np.zeros(NMECH + 1)
     if HAS_WALLS or HAS_BODY:  # noqa: F821
         if power > 0:
-            for i in range(x.shape[0]):       # serial sum: the same order whatever the thread count
+            for blk in range(nb):               # in block order: the same whatever the thread count
                 for k in range(NMECH + 1):
-                    tot[k] += wpart[i, k]
-    return tot, (dbuf.max() if drift and x.shape[0] else 0.0)
+                    tot[k] += wpart[blk, k]
+    vmax2 = 0.0
+    for blk in range(nb):
+        vmax2 = max(vmax2, dbuf[blk])
+    return tot, vmax2
 
 
-@njit(cache=True)
-def old_state_power(i, a, b, alive, wg, wn, r, v, w, F, T, invm, invI, fb, out):
-    """Particle i's wall-contact and body-force powers of state n against a v + b F/m (see pair_pass)."""
-    for k in range(NMECH + 1):
-        out[k] = 0.0
-    if not alive[i]:
-        return
-    vi = np.empty(3)
-    wi = np.empty(3)
+@hot
+def old_state_power(i, a, b, wg, wn, r, v, w, F, T, invm, invI, fb, acc, P, sc):
+    """Add particle i's wall-contact and body-force powers of state n against a v + b F/m (see pair_pass)
+    to acc; P (NMECH) and sc (5, 3) are scratch."""
+    vi, wi, vs, wr, zero = sc[0], sc[1], sc[2], sc[3], sc[4]
     boundary_velocity(a, b, v, F, invm, i, vi)
     boundary_velocity(a, b, w, T, invI, i, wi)
     for k in range(3):
-        out[NMECH] += fb[i, k] * vi[k]
+        acc[NMECH] += fb[i, k] * vi[k]
     if HAS_WALLS:  # noqa: F821
-        zero = np.zeros(3)
-        vs = np.empty(3)
-        wr = np.empty(3)
-        P = np.empty(NMECH)
+        zero[0] = zero[1] = zero[2] = 0.0
         for s in range(wg.shape[1]):
             g = wg[i, s]
             if g[L.G_A] == 0.0 and g[L.G_FNE] == 0.0:
@@ -304,10 +312,10 @@ def old_state_power(i, a, b, alive, wg, wn, r, v, w, F, T, invm, invI, fb, out):
             vn = relative_kinematics(wn[i, s], r[i], 0.0, vi, zero, wi, zero, vs, wr)
             mechanism_powers(g, wn[i, s], vn, vs, wr, P)
             for k in range(NMECH):
-                out[k] += P[k]
+                acc[k] += P[k]
 
 
-@njit(cache=True)
+@hot
 def wrap(xk, lo, L, periodic):
     """A coordinate back into [lo, lo + L) on a periodic axis (a particle moves far less than an edge per
     step). Scalars only (see partition.min_image)."""
