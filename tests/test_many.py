@@ -55,6 +55,26 @@ def test_deterministic(coag):
     assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v)
 
 
+def test_same_result_for_any_thread_count(coag):
+    """Pairs and particles go in fixed blocks and every sum is taken in block order, so one thread and
+    all threads give bit-identical states and energy tallies."""
+    import numba
+    n = numba.get_num_threads()
+    runs = []
+    for t in (1, n):
+        numba.set_num_threads(t)
+        try:
+            s = box_system(coag)
+            s.run(1500)
+        finally:
+            numba.set_num_threads(n)
+        runs.append(s)
+    a, b = runs
+    assert a.contacts() > 0
+    for k in ("x", "v", "w", "F", "T", "work", "totals"):
+        assert np.array_equal(getattr(a, k), getattr(b, k)), k
+
+
 def test_settling_at_stokes_cunningham_terminal_velocity():
     r, rho, mu, lam = 1e-6, 2500.0, 1.81e-5, 66e-9
     s = System(1, [REF], [-1e-2] * 3, [1e-2] * 3, [False] * 3, flow="uniform", flow_params=(0, 0, 0),
