@@ -133,6 +133,9 @@ def export(scene, out):
         c.append(f"pair_coeff      {t + 1} {t + 1} {_model(m, scene.sel, rbar)}")
     skin = 0.1 * 2 * float(r.max())
     c += ["", f"neighbor        {skin:.17g} bin", "neigh_modify    delay 0 every 1 check yes", ""]
+    if scene.outflow and not scene.periodic.all():
+        c += ["# outflow: particles leaving through a non-periodic face are dropped, as agglo removes them",
+              "thermo_modify   lost ignore", ""]
     for k, w in enumerate(np.asarray(scene.walls, float).reshape(-1, 8)):
         m = scene.materials[scene.wall_mats[k]]
         c.append(_region(k, w, scene))

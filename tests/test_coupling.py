@@ -328,10 +328,15 @@ def test_lammps_export_of_a_wall_scene_states_what_is_lost(tmp_path):
     d["particles"] = [{"positions": [[0.0, 0.0, 0.0]], "radius": 1e-6}]
     lo = np.asarray(sc.lo)
     d["particles"][0]["positions"] = [(lo + 1e-7).tolist()]
+    d["stop"] = {"steps": 200}
     rep = export(Scene(d, source="examples/fibre_deposition.toml"), str(tmp_path / "f"))
     deck = open(tmp_path / "f" / "in.agglo").read()
     assert "fluid drag" in rep and "particle source" in rep and "break point" in rep
     assert "wall/gran/region granular jkr" in deck and "region wall0 cylinder" in deck
+    if HAVE_LMP:                                  # LAMMPS takes the deck (walls, outflow) and runs it
+        p = subprocess.run(["lmp", "-in", "in.agglo", "-log", "none", "-var", "x", "0"], cwd=tmp_path / "f",
+                           capture_output=True, text=True)
+        assert p.returncode == 0 and "NCONTACTS_OVERLAP" in p.stdout, p.stdout[-1500:]
 
 
 # ---------------------------------------------------------------------- bad input
