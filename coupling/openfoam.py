@@ -22,6 +22,7 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -132,20 +133,26 @@ def _cloud_properties(case, time, cloud, n):
                     dict_text({"geometry": "positions", "processor0": {"particleCount": int(n)}}))
 
 
-def _place(case, time, cloud, x, fields, particle_class="passiveParticle"):
-    """Assemble the cloud folder beside its target, then swap it in (no half-written cloud)."""
-    parent = os.path.join(case, time, "lagrangian")
+@contextmanager
+def _staged_folder(target):
+    """Yield a temporary folder beside ``target``; on success it replaces ``target``, else it is deleted."""
+    parent = os.path.dirname(os.path.abspath(target))
     os.makedirs(parent, exist_ok=True)
-    tmp = tempfile.mkdtemp(prefix=f".{cloud}.", dir=parent)
+    tmp = tempfile.mkdtemp(prefix="." + os.path.basename(os.path.abspath(target)) + ".", dir=parent)
     try:
-        _cloud_files(tmp, time, cloud, x, fields, particle_class)
-        target = os.path.join(parent, cloud)
+        yield tmp
         if os.path.isdir(target):
             shutil.rmtree(target)
         os.replace(tmp, target)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def _place(case, time, cloud, x, fields, particle_class="passiveParticle"):
+    """Assemble the cloud folder beside its target, then swap it in (no half-written cloud)."""
+    with _staged_folder(os.path.join(case, time, "lagrangian", cloud)) as tmp:
+        _cloud_files(tmp, time, cloud, x, fields, particle_class)
     _cloud_properties(case, time, cloud, len(x))
 
 
@@ -205,20 +212,11 @@ def write_view_case(case, cloud, frames, margin=0.05):
         raise InputError("no particles to export")
     lo, hi = xs.min(0), xs.max(0)
     pad = np.maximum((hi - lo) * margin, 1e-3 * max(float((hi - lo).max()), 1e-9))
-    parent = os.path.dirname(os.path.abspath(case))
-    os.makedirs(parent, exist_ok=True)
-    tmp = tempfile.mkdtemp(prefix="." + os.path.basename(os.path.abspath(case)) + ".", dir=parent)
-    try:
+    with _staged_folder(case) as tmp:
         box_mesh_files(tmp, lo - pad, hi + pad)
         for fr in frames:
             x, f = frame_fields(fr)
             _place(tmp, time_name(fr["time"]), cloud, x, f)
-        if os.path.isdir(case):
-            shutil.rmtree(case)
-        os.replace(tmp, case)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return [time_name(fr["time"]) for fr in frames]
 
 

@@ -296,8 +296,8 @@ def particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, cs
 
 @hot
 def old_state_power(i, a, b, wg, wn, r, v, w, F, T, invm, invI, fb, acc, P, sc):
-    """Add particle i's wall-contact and body-force powers of state n against a v + b F/m (see pair_pass)
-    to acc; P (NMECH) and sc (5, 3) are scratch."""
+    """Add particle i's wall-contact and body-force powers against a v + b F/m (see pair_pass) to acc;
+    P (NMECH) and sc (5, 3) are scratch."""
     vi, wi, vs, wr, zero = sc[0], sc[1], sc[2], sc[3], sc[4]
     boundary_velocity(a, b, v, F, invm, i, vi)
     boundary_velocity(a, b, w, T, invI, i, wi)
@@ -362,32 +362,16 @@ def pair_power(pairs, pg, pn, r, v, w, F, T, invm, invI, c, part):
 
 @njit(cache=True)
 def wall_power(alive, wg, wn, r, v, w, F, T, invm, invI, c, fb):
-    """Power of the wall contacts and of the body forces (nothing to do when the scene has neither)."""
+    """Power of the wall contacts and of the body forces against ``2 v + c F/m`` (the closing half kick of a
+    call's last step); nothing to do when the scene has neither."""
     tot = np.zeros(NMECH + 1)
     if not (HAS_WALLS or HAS_BODY):  # noqa: F821
         return tot
-    zero = np.zeros(3)
-    P = np.zeros(NMECH)
-    vs = np.empty(3)
-    wr = np.empty(3)
-    vi = np.empty(3)
-    wi = np.empty(3)
+    P = np.empty(NMECH)
+    sc = np.empty((5, 3))
     for i in range(alive.shape[0]):
-        if not alive[i]:
-            continue
-        for k in range(3):
-            vi[k] = 2.0 * v[i, k] + c * F[i, k] * invm[i]
-            wi[k] = 2.0 * w[i, k] + c * T[i, k] * invI[i]
-            tot[NMECH] += fb[i, k] * vi[k]
-        if HAS_WALLS:  # noqa: F821
-            for s in range(wg.shape[1]):
-                g = wg[i, s]
-                if g[L.G_A] == 0.0 and g[L.G_FNE] == 0.0:
-                    continue
-                vn = relative_kinematics(wn[i, s], r[i], 0.0, vi, zero, wi, zero, vs, wr)
-                mechanism_powers(g, wn[i, s], vn, vs, wr, P)
-                for k in range(NMECH):
-                    tot[k] += P[k]
+        if alive[i]:
+            old_state_power(i, 2.0, c, wg, wn, r, v, w, F, T, invm, invI, fb, tot, P, sc)
     return tot
 
 
