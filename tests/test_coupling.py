@@ -24,8 +24,7 @@ HAVE_LMP = shutil.which("lmp") is not None
 foam = pytest.mark.skipif(not HAVE_FOAM, reason="OpenFOAM (apt-get install openfoam libopenfoam) not installed")
 lmp = pytest.mark.skipif(not HAVE_LMP, reason="LAMMPS (apt-get install lammps) not installed")
 EXAMPLES = "/usr/share/doc/openfoam-examples/examples"
-BENCH = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "bench")
-COAG2K = os.path.join(BENCH, "scene_coag2k.npz")
+COAG2K = os.path.join(os.path.dirname(__file__), "data", "scene_coag2k.npz")   # shared/bench's COAG2K
 
 
 def foam_env():

@@ -16,7 +16,6 @@ from agglo import walls as W
 from agglo.engine import System
 
 REF = agglo.Material()
-BENCH = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "bench", "scene_coag2k.npz")
 
 
 @pytest.fixture(scope="module")
