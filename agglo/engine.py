@@ -5,8 +5,10 @@ predictor ``v + a dt``, springs advance with the drift velocity (as in the pair 
 listed pair first overlaps (its contact parameters are computed then, from the two radii and materials)
 and breaks when delta falls to delta_break; the stored energy is measured from where the touch was seen,
 so the late touch inside a fixed step is a timing error, not created energy. Forces are computed per
-pair into per-pair buffers (prange over pairs), then each particle gathers its own (prange over
-particles): no scatter, no race, the same result for the same thread count.
+pair into per-pair buffers, then each particle gathers its own: no scatter, no race. Both loops run over
+fixed blocks (prange over blocks) and every sum is taken in block order, so the result is the same for
+any thread count. Two passes per step: pairs, then particles (gather, closing half kick, and the next
+step's opening half kick and drift); see templates/many.py.
 
 Energy: the kick-drift-kick work of every mechanism (both half kicks, as in the pair engine) and of the
 body forces is accumulated; with the slip dissipation, the energy left at bond breaks and the stiffness
@@ -74,7 +76,7 @@ class System:
         self.wrel = np.zeros((N, NWl, 2))
         self.wslip = np.zeros((N, NWl, 4))
         self.dbuf = np.zeros(N)
-        # per-particle wall/body powers (only when the scene has walls or body forces)
+        # per-block wall/body power sums (only when the scene has walls or body forces)
         self.wpart = np.zeros(((N + PB - 1) // PB if self.pieces["walls"] or self.pieces["gravity"]
                                or self.pieces["drag"] or self.pieces["brownian"] else 0, NMECH + 1))
         self.trav = np.zeros(2)         # displacement bound since the last list build; rebuild flag

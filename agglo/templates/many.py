@@ -6,7 +6,9 @@ FINITE_RE, BREAK_OVERLAP, DAMP_FACTOR. A piece that is off is a False constant, 
 Arrays (N particles, P listed pairs, NW walls): x v w F T (N,3); r invm invI (N,); mat (N,) int;
 alive (N,) bool; mp (NMAT, 7) material table; pairs (P,2); ph (P,NH) pp (P,NP) pg (P,NG) pn (P,3) per
 pair; csr_start/idx/sgn the pairs of each particle; wgeom (NW,8), wmat (NW,) int; wh (N,NW,NH) wp
-(N,NW,NP) wg (N,NW,NG) wn (N,NW,3) per particle-wall contact; fb (N,3) body force of the last evaluation.
+(N,NW,NP) wg (N,NW,NG) wn (N,NW,3) per particle-wall contact; fb (N,3) body force of the last evaluation;
+pbond (P,) bool the bonded pairs; part, wpart per-block power sums; trav (2,) the displacement bound since
+the last list build and the rebuild flag.
 Energy: ``work`` (NW_MECH + 1) accumulates the kick-drift-kick work of every mechanism and of the body
 forces; ``released`` (3) the energy left in springs at bond breaks and the JKR hysteresis.
 """
