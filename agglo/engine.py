@@ -27,6 +27,9 @@ from .fluid import FLOWS
 from .partition import PB, carry_history, cell_counts, pair_list, particle_pairs
 
 
+SERIAL_BELOW = 4000     # live particles below which one thread is faster than two (measured here: 3000 vs 6000)
+
+
 class System:
     """All arrays of a many-body run plus the compiled kernel of its scene's pieces."""
 
@@ -202,10 +205,23 @@ class System:
 
     # ------------------------------------------------------------------ time stepping
     def run(self, nsteps):
-        """Advance nsteps (rebuilding the neighbour list whenever a particle moved skin/2)."""
+        """Advance nsteps (rebuilding the neighbour list whenever a particle moved skin/2). Below
+        SERIAL_BELOW live particles the kernels run on one thread: there the cost of starting and joining
+        the threads twice a step exceeds the work (COAG2K: 0.0148 us per particle-step on one thread,
+        0.0182 on two). The result does not depend on the thread count."""
         if self.ke0 is None:
             self.ke0 = self.kinetic()
             self._first_forces()
+        import numba
+        threads = numba.get_num_threads()
+        if int(self.alive.sum()) < SERIAL_BELOW:
+            numba.set_num_threads(1)
+        try:
+            self._run(nsteps)
+        finally:
+            numba.set_num_threads(threads)
+
+    def _run(self, nsteps):
         done = 0
         k = self.kernel
         while done < nsteps:

@@ -58,16 +58,20 @@ def test_same_result_for_any_thread_count(coag):
     """Pairs and particles go in fixed blocks and every sum is taken in block order, so one thread and
     all threads give bit-identical states and energy tallies."""
     import numba
+    import agglo.engine
     n = numba.get_num_threads()
     runs = []
-    for t in (1, n):
-        numba.set_num_threads(t)
-        try:
+    serial_below = agglo.engine.SERIAL_BELOW
+    agglo.engine.SERIAL_BELOW = 0          # this small system would otherwise always run on one thread
+    try:
+        for t in (1, n):
+            numba.set_num_threads(t)
             s = box_system(coag)
             s.run(1500)
-        finally:
-            numba.set_num_threads(n)
-        runs.append(s)
+            runs.append(s)
+    finally:
+        numba.set_num_threads(n)
+        agglo.engine.SERIAL_BELOW = serial_below
     a, b = runs
     assert a.contacts() > 0
     for k in ("x", "v", "w", "F", "T", "work", "totals"):
