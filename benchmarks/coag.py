@@ -8,7 +8,8 @@ LAMMPS deck runs (JKR breaking at the force minimum, tsuji-type damping used lit
 spring, twisting on, rolling off), dt = 1e-9 s. The JIT is warmed (and cached) before timing. When ``lmp``
 is on the PATH (Debian package ``lammps``) the same steps run in LAMMPS here (on 1 .. --threads MPI ranks) and
 the ratios to the same rank count and to LAMMPS's best are printed.
-``--scale N`` also times an N-particle replica (the scene tiled) for the cost-growth figure.
+``--scale N`` also times an N-particle replica (the scene tiled) for the cost-growth figure; ``--first N``
+times only the first N particles; ``--cell-order`` puts the particles in cell order first (agglo only).
 Prints us_per_particle_step, steps, threads, contacts_end, peak_rss_mb, memory per particle and contact.
 """
 import argparse
@@ -100,12 +101,30 @@ def main():
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--lammps", choices=("auto", "off"), default="auto")
     ap.add_argument("--scale", type=int, default=0, help="also time about this many particles (tiled scene)")
+    ap.add_argument("--first", type=int, help="time only the first N particles of the scene (same box)")
+    ap.add_argument("--cell-order", action="store_true",
+                    help="put the particles in cell order first (what a spatial sort would give)")
+    ap.add_argument("--force-threads", action="store_true",
+                    help="use --threads even below the engine's one-thread size (agglo.engine.SERIAL_BELOW)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     import numba
     numba.set_num_threads(a.threads)
-    d = np.load(a.scene)
-    res = dict(scene=os.path.basename(a.scene), steps=a.steps, threads=a.threads, dt=1e-9)
+    if a.force_threads:
+        import agglo.engine
+        agglo.engine.SERIAL_BELOW = 0
+    if a.first:
+        a.lammps = "off"                  # LAMMPS runs the whole scene file
+    d = dict(np.load(a.scene))
+    if a.first or a.cell_order:
+        keep = np.arange(min(a.first or len(d["radius"]), len(d["radius"])))
+        if a.cell_order:
+            c = np.minimum((d["x"][keep] / float(d["L"]) * 42).astype(int), 41)
+            keep = keep[np.argsort((c[:, 0] * 42 + c[:, 1]) * 42 + c[:, 2], kind="stable")]
+        for k in ("x", "v", "radius", "density"):
+            d[k] = d[k][keep]
+    res = dict(scene=os.path.basename(a.scene), steps=a.steps, threads=a.threads, dt=1e-9,
+               first=a.first, cell_order=a.cell_order)
     ag = time_agglo(d, a.steps)
     res.update(agglo=ag, us_per_particle_step=ag["us_per_particle_step"], contacts_end=ag["contacts_end"])
     if a.scale:
