@@ -1,2 +1,14 @@
-"""Hand-off to CFD and other engines (issue 5: OpenFOAM clouds and plugin, tracker, LAMMPS export).
-Nothing is implemented here yet; the package exists so the distribution's layout is fixed."""
+"""Hand-off to CFD and to other engines. Each module imports its heavy libraries where used, so
+``import coupling`` stays light.
+
+- :mod:`coupling.openfoam` -- DEM states and runs as OpenFOAM (v1912) clouds, in an existing case or a
+  view-only one, and as ``injectedParticleInjection`` input (:mod:`coupling.foamfile`: the ASCII files).
+- :mod:`coupling.plugin` -- build the ``aggloCriterion`` patch-interaction library (sources in
+  ``coupling/openfoam_plugin/``) against the installed OpenFOAM and configure a case to use it.
+- :mod:`coupling.track` -- one-way, OpenFOAM-style tracking through a case's mesh and velocity, with the
+  criterion at the walls; :func:`coupling.track.sample_grid` feeds a case's field to agglo scenes.
+- :mod:`coupling.cases` -- small blockMesh cases (impact box, deposition channel) for tests and benchmarks.
+- :mod:`coupling.lammps` -- a scene as a LAMMPS ``pair_style granular`` data file and deck, differences
+  stated.
+- :mod:`coupling.cli` -- the ``agglo export``, ``agglo openfoam-plugin`` and ``agglo track`` subcommands.
+"""
