@@ -9,7 +9,6 @@ into reading the case and tracking, after the JIT is warmed (cached).
 """
 import argparse
 import json
-import re
 import tempfile
 import time
 
@@ -35,8 +34,7 @@ def main():
         t0 = time.perf_counter()
         log = cases.run_foam(["icoUncoupledKinematicParcelFoam"], case)
         t_foam = time.perf_counter() - t0
-        fo = {m.group(1): int(m.group(2)) for m in re.finditer(
-            r"Parcel fate \(aggloCriterion\): patch (\w+)\s+- stick\s+=\s+(\d+)", log)}
+        fo = {w: st for w, (st, _) in plugin.fates(log)[0].items()}
         track.track(case, p["x"][:10], p["U"][:10], p["d"][:10], 1e-4, material=mat)     # warm the JIT
         t0 = time.perf_counter()
         res = track.track(case, p["x"], p["U"], p["d"], f["T"], material=mat, viscosity=f["nu"] * f["rho_gas"],

@@ -75,7 +75,7 @@ def value_text(v):
     return str(v)
 
 
-# ---------------------------------------------------------------------- reading (tests, tracker, fates)
+# ---------------------------------------------------------------------- reading (the tracker)
 _COMMENT = re.compile(r"//[^\n]*|/\*.*?\*/", re.S)
 
 
@@ -107,20 +107,6 @@ def read_list(path):
     if len(rows) != n:
         raise ValueError(f"{path}: count {n} but {len(rows)} entries")
     return rows
-
-
-def read_field(path):
-    rows = read_list(path)
-    if not rows:
-        return np.zeros(0)
-    if rows[0].startswith("("):
-        return np.array([[float(t) for t in r.strip("()").split()] for r in rows])
-    return np.array([float(r) for r in rows])
-
-
-def read_positions(path):
-    rows = read_list(path)
-    return np.array([[float(t) for t in r[r.index("(") + 1:r.index(")")].split()] for r in rows]).reshape(-1, 3)
 
 
 def write_case_file(path, cls, location, obj, body):

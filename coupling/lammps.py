@@ -62,7 +62,7 @@ def _model(m, sel, rbar):
     return f"jkr {m.E:.17g} {e0:.17g} {m.nu:.17g} {m.gamma:.17g} {damp} {tang} {roll} {twist}"
 
 
-def _region(k, w, sc):
+def _region(k, w):
     """A wall row (agglo.walls layout: kind, point, normal/axis, radius) as a LAMMPS region."""
     kind, p, n, R = int(w[0]), w[1:4], w[4:7], w[7]
     if kind == 0:
@@ -138,7 +138,7 @@ def export(scene, out):
               "thermo_modify   lost ignore", ""]
     for k, w in enumerate(np.asarray(scene.walls, float).reshape(-1, 8)):
         m = scene.materials[scene.wall_mats[k]]
-        c.append(_region(k, w, scene))
+        c.append(_region(k, w))
         c.append(f"fix             wall{k} all wall/gran/region granular {_model(m, scene.sel, float(r.mean()))} "
                  f"region wall{k}")
     if scene.gravity is not None:

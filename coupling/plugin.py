@@ -235,3 +235,12 @@ def configure(case, lib, cloud="kinematicCloud", material=None, wall_materials=N
     write_text(ctl, ctext)
     return (f"{case}: {cloud} ({SOLVER_CLOUD[app]}, {app}) uses aggloCriterion on wall patches {walls}; particle "
             f"rho = {material.rho:g} kg/m^3 (rho0); library {lib}")
+
+
+def fates(log):
+    """{patch: (stick, rebound)} from the last "Parcel fate (aggloCriterion)" block per patch of a solver log,
+    and the parcels that escaped through open patches (OpenFOAM's own "Parcel fate: system" line)."""
+    out = {m.group(1): (int(m.group(2)), int(m.group(3))) for m in re.finditer(
+        r"Parcel fate \(aggloCriterion\): patch (\w+)\s+- stick\s+=\s+(\d+), \S+\s+- rebound\s+=\s+(\d+)", log)}
+    esc = re.findall(r"Parcel fate: system \(number, mass\)\s+- escape\s+=\s+(\d+)", log)
+    return out, int(esc[-1]) if esc else 0

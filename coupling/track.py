@@ -129,7 +129,8 @@ def read_cell_vectors(path, ncells):
     return u
 
 
-def latest_time(case):
+def first_time(case):
+    """The earliest time folder (where a frozen carrier field usually lives)."""
     ts = []
     for d in os.listdir(case):
         try:
@@ -262,7 +263,7 @@ def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gra
     from criteria.formula import coefficients, material_array
     wall0 = perf_counter()
     mesh = Mesh(case)
-    tname = time or latest_time(case)
+    tname = time or first_time(case)
     U = read_cell_vectors(os.path.join(case, tname, "U"), mesh.ncells)
     x = np.array(x, float).reshape(-1, 3)
     n = len(x)
@@ -337,7 +338,7 @@ def sample_grid(case, lo, hi, shape, time=None, out=None):
     """The case's cell velocity on a regular grid (nearest containing cell; 0 outside the mesh) as the npz
     that ``[fluid] flow = "grid"`` takes (origin, spacing, u). Returns the dict; writes ``out`` if given."""
     mesh = Mesh(case)
-    U = read_cell_vectors(os.path.join(case, time or latest_time(case), "U"), mesh.ncells)
+    U = read_cell_vectors(os.path.join(case, time or first_time(case), "U"), mesh.ncells)
     lo, hi, shape = np.asarray(lo, float), np.asarray(hi, float), np.asarray(shape, int)
     if (shape < 2).any() or (hi <= lo).any():
         raise InputError(f"grid shape {shape.tolist()} needs >= 2 points per axis and hi > lo")

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from agglo.cli import main
+from coupling.plugin import fates
 
 HAVE_FOAM = shutil.which("foamToVTK") is not None and shutil.which("icoUncoupledKinematicParcelFoam") is not None
 HAVE_LMP = shutil.which("lmp") is not None
@@ -64,16 +65,18 @@ def coag_run(tmp_path_factory):
     d["output"] = {"every": 200, "vtk": False, "png": False}
     out = tmp_path_factory.mktemp("coag_run")
     sc = Scene(d, source=os.path.abspath("examples/coagulation_box.toml"))
-    Runner(sc, str(out), progress=False).run()
-    return str(out)
+    runner = Runner(sc, str(out), progress=False)
+    runner.run()
+    return str(out), runner.sysm
 
 
 @foam
 def test_view_only_cloud_read_by_pyvista_and_foamtovtk(coag_run, tmp_path):
     from coupling.openfoam import read_run
-    frames = read_run(coag_run)
+    run_dir, system = coag_run
+    frames = read_run(run_dir)
     case = str(tmp_path / "view")
-    assert main(["export", "openfoam", coag_run, "--case", case, "--cloud", "demCloud", "--view"]) == 0
+    assert main(["export", "openfoam", run_dir, "--case", case, "--cloud", "demCloud", "--view"]) == 0
     assert len(frames) == 3
     last = frames[-1]
     c = read_cloud_pyvista(case, "demCloud", last["time"])
@@ -86,6 +89,13 @@ def test_view_only_cloud_read_by_pyvista_and_foamtovtk(coag_run, tmp_path):
     v = foam_to_vtk_cloud(case, "demCloud")
     assert v.n_points == 400
     np.testing.assert_allclose(np.sort(v["d"]), np.sort(2 * last["r"]), rtol=F32)
+    # a live System exports the same as the run's last frame
+    from coupling.openfoam import frame_fields, system_frame
+    xs, fs = frame_fields(system_frame(system))
+    xl, fl = frame_fields(last)
+    np.testing.assert_array_equal(xs, xl)
+    for key in ("d", "U", "omega", "agglomerateId", "origId"):
+        np.testing.assert_array_equal(fs[key], fl[key])
 
 
 @foam
@@ -129,15 +139,6 @@ def plugin_lib():
     return build()
 
 
-def fates(log):
-    """{patch: (stick, rebound)} from the last 'Parcel fate (aggloCriterion)' blocks of a solver log."""
-    out = {}
-    for m in re.finditer(r"Parcel fate \(aggloCriterion\): patch (\w+)\s+- stick\s+=\s+(\d+), \S+\s+- rebound\s+=\s+(\d+)",
-                         log):
-        out[m.group(1)] = (int(m.group(2)), int(m.group(3)))
-    return out
-
-
 @foam
 def test_plugin_decisions_equal_python_criterion(plugin_lib, tmp_path):
     import criteria.formula as F
@@ -174,12 +175,13 @@ def test_plugin_decisions_equal_python_criterion(plugin_lib, tmp_path):
     assert 10 < stick.sum() < n - 10
     np.testing.assert_allclose([float(r[8]) for r in rows], vno, rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose([float(r[9]) for r in rows], vto, rtol=1e-9, atol=1e-15)
-    assert fates(log)["ymin"] == (int(stick.sum()), int(n - stick.sum()))
+    assert fates(log)[0]["ymin"] == (int(stick.sum()), int(n - stick.sum()))
 
 
 @foam
 def test_tracker_matches_openfoam_with_the_plugin(plugin_lib, tmp_path, capsys):
-    """Same case, same particles: deposited fraction per patch within statistical error; wall times."""
+    """Same case, same particles: deposited fraction per patch within statistical error. The wall times are
+    printed here and compared in benchmarks/track.py (no timed assertion in a test)."""
     import time
     from agglo import Material
     from coupling import cases, track
@@ -193,8 +195,7 @@ def test_tracker_matches_openfoam_with_the_plugin(plugin_lib, tmp_path, capsys):
     t0 = time.perf_counter()
     log = cases.run_foam(["icoUncoupledKinematicParcelFoam"], case)
     t_foam = time.perf_counter() - t0
-    fo = fates(log)
-    esc = int(re.findall(r"Parcel fate: system \(number, mass\)\s+- escape\s+=\s+(\d+)", log)[-1])
+    fo, esc = fates(log)
     # OpenFOAM has no slip correction: compare with mean free path 0 (its sphereDrag adds Re^(2/3)/6, < 2% here)
     x, v, d = p["x"], p["U"], p["d"]
     track.track(case, x[:10], v[:10], d[:10], 1e-4, material=mat)           # compile / load the cache
@@ -213,7 +214,6 @@ def test_tracker_matches_openfoam_with_the_plugin(plugin_lib, tmp_path, capsys):
     assert abs(res["escaped"] - esc) < 3 * np.sqrt(n * 0.25)
     for w in ("ymax", "zmin", "zmax"):
         assert abs(res["patches"][w]["stick"] - fo[w][0]) < 3 * np.sqrt(max(fo[w][0], 4))
-    assert t_track < t_foam
     # results as an OpenFOAM cloud (read back) and VTK
     s = track.write_results(res, case, str(tmp_path / "track_out"))
     c = read_cloud_pyvista(case, "aggloTracked", f["T"])
@@ -238,7 +238,7 @@ def test_plugin_in_an_mppic_cloud_and_registrations(plugin_lib, tmp_path):
     assert "basicKinematicMPPICCloud" in configure(case, plugin_lib)
     log = run_foam(["MPPICFoam"], case)
     assert "Selecting patch interaction model aggloCriterion" in log
-    assert "walls" in fates(log) and sum(fates(log)["walls"]) > 0
+    assert sum(fates(log)[0]["walls"]) > 0
     syms = subprocess.run(["nm", "-DC", plugin_lib], capture_output=True, text=True).stdout
     for parcel in ("KinematicParcel", "CollidingParcel<Foam::KinematicParcel", "MPPICParcel<Foam::KinematicParcel"):
         assert re.search(rf"AggloCriterion<Foam::KinematicCloud<Foam::Cloud<Foam::{parcel}<Foam::particle>.*::typeName",
@@ -365,7 +365,7 @@ def test_bad_coupling_input(tmp_path, capsys):
 def test_export_into_a_case_without_mesh(coag_run, tmp_path, capsys):
     case = tmp_path / "nomesh"
     case.mkdir()
-    _bad(["export", "openfoam", coag_run, "--case", str(case), "--cloud", "demCloud"], capsys, "no mesh")
+    _bad(["export", "openfoam", coag_run[0], "--case", str(case), "--cloud", "demCloud"], capsys, "no mesh")
     assert os.listdir(case) == []
 
 
