@@ -10,6 +10,7 @@ line naming the value and the allowed range, and the CLI prints that line and ex
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 
 # flag (without '--') and what it is; attribute names replace '-' by '_' (xi-crit -> xi_crit)
@@ -23,8 +24,33 @@ BODIES = {"particle": ("", "", "material of particle 1"),
           "wall": ("wall-", "", "material of the wall (unset: as particle 1)")}
 
 
+# a value that starts like a negative number: -1e-6, -.5, -inf, -nan, -1,0,0 (a vector)
+NEGATIVE_VALUE = re.compile(r"-(\d|\.\d|inf|nan)", re.IGNORECASE)
+
+
+def join_negative_values(args):
+    """``--flag -1e-6`` as ``--flag=-1e-6``: argparse takes a token that starts with ``-`` for an option
+    unless it looks like a plain negative number (``-1``, ``-0.5``; not ``-1e-6``, ``-inf`` or ``-1,0,0``),
+    so the range check would never see the value. Tokens after ``--`` stay as they are."""
+    out = []
+    for i, tok in enumerate(args):
+        if tok == "--":
+            return out + list(args[i:])
+        if out and out[-1].startswith("--") and "=" not in out[-1] and out[-1] != "--" \
+                and NEGATIVE_VALUE.match(tok):
+            out[-1] = f"{out[-1]}={tok}"
+        else:
+            out.append(tok)
+    return out
+
+
 class Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line ``agglo: error: ...`` and exit status 2."""
+    """An argument parser whose errors are one line ``agglo: error: ...`` and exit status 2, and which reads
+    a negative number after a flag as its value (:func:`join_negative_values`)."""
+
+    def parse_known_args(self, args=None, namespace=None):
+        args = sys.argv[1:] if args is None else list(args)
+        return super().parse_known_args(join_negative_values(args), namespace)
 
     def error(self, message):
         sys.stderr.write(f"agglo: error: {message}\n")

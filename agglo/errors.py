@@ -9,27 +9,33 @@ class InputError(ValueError):
     """Bad user input: the message is one line naming the value and what is allowed."""
 
 
-def check_finite(name, value):
-    """Return ``float(value)``; refuse NaN, inf and non-numbers."""
+def allowed_range(lo=None, hi=None, lo_open=True, hi_open=True, unit="", why=""):
+    """The range as the messages write it: ``[1e-06, 1000] m/s: why`` (``(`` for an open end)."""
+    left = "-inf" if lo is None else f"{lo:g}"
+    right = "inf" if hi is None else f"{hi:g}"
+    rng = f"{'(' if lo_open or lo is None else '['}{left}, {right}{')' if hi_open or hi is None else ']'}"
+    return rng + (f" {unit}" if unit else "") + (f": {why}" if why else "")
+
+
+def check_finite(name, value, allowed=""):
+    """Return ``float(value)``; refuse NaN, inf and non-numbers, naming ``allowed`` (the range) if given."""
+    tail = f"; the allowed range is {allowed}" if allowed else ""
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise InputError(f"{name} = {value!r} is not a number") from None
+        raise InputError(f"{name} = {value!r} is not a number{tail}") from None
     if v != v or v in (float("inf"), float("-inf")):
-        raise InputError(f"{name} = {value!r} must be a finite number")
+        raise InputError(f"{name} = {value!r} must be a finite number{tail}")
     return v
 
 
 def check_range(name, value, lo=None, hi=None, lo_open=True, hi_open=True, unit="", why=""):
-    """Finite ``value`` inside (lo, hi) (open or closed ends); one-line message otherwise, ending with
-    ``why`` (the reason for the range) when given."""
-    v = check_finite(name, value)
+    """Finite ``value`` inside (lo, hi) (open or closed ends); one-line message otherwise, naming the range
+    and ending with ``why`` (the reason for the range) when given."""
+    allowed = allowed_range(lo, hi, lo_open, hi_open, unit, why)
+    v = check_finite(name, value, allowed)
     bad = (lo is not None and (v < lo or (lo_open and v == lo))) or (
         hi is not None and (v > hi or (hi_open and v == hi)))
     if bad:
-        left = "-inf" if lo is None else f"{lo:g}"
-        right = "inf" if hi is None else f"{hi:g}"
-        rng = f"{'(' if lo_open or lo is None else '['}{left}, {right}{')' if hi_open or hi is None else ']'}"
-        raise InputError(f"{name} = {value!r} is outside the allowed range {rng}{(' ' + unit) if unit else ''}"
-                         + (f": {why}" if why else ""))
+        raise InputError(f"{name} = {value!r} is outside the allowed range {allowed}")
     return v

@@ -50,7 +50,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
-from .errors import InputError, check_finite, check_range
+from .errors import InputError, allowed_range, check_finite, check_range
 
 DEFAULTS = dict(E=1.0e10, nu=0.3, rho=2500.0, gamma=0.015, e0=0.6, mu=0.3, xi_crit=3.2e-9)
 
@@ -116,7 +116,7 @@ def check_quantity(kind, name, value):
     """``value`` as a float if it lies in ``RANGES[kind]``; else InputError naming ``name``, the range and
     why. ``kind`` is a material field, ``'radius'`` or ``'speed'``."""
     lo, hi, lo_open, hi_open, unit, why = RANGES[kind]
-    if kind in ("gamma", "mu") and check_finite(name, value) == 0.0:
+    if kind in ("gamma", "mu") and check_finite(name, value, allowed_range(*RANGES[kind])) == 0.0:
         return 0.0                      # no adhesion (the Hertz limit) or no friction
     if kind == "rho" and value == FIXED_BODY_RHO:
         return float(value)

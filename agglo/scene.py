@@ -60,7 +60,7 @@ import sys
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, allowed_range
 
 COLLISION_MODELS = ("dem", "criterion")
 AXES = {"x": 0, "y": 1, "z": 2}
@@ -170,29 +170,31 @@ class Scene:
                     if key not in schema[sec]:
                         self.err(f"{where}.{key}", f"unknown key; allowed: {', '.join(sorted(schema[sec]))}")
 
-    def num(self, key, v, lo=None, hi=None, lo_open=True, positive=False):
-        """A finite number (not a string or boolean) inside the given range."""
+    def number(self, key, v, allowed=""):
+        """A TOML number (not a string or boolean) as a float; ``allowed`` (the range) goes into the message."""
         if not _is_num(v):
             hint = " (a string: write the number without quotes)" if isinstance(v, str) else ""
-            self.err(key, f"{_short(v)} is not a number{hint}")
-        x = float(v)
+            self.err(key, f"{_short(v)} is not a number{hint}{'; the allowed range is ' + allowed if allowed else ''}")
+        return float(v)
+
+    def num(self, key, v, lo=None, hi=None, lo_open=True, positive=False, unit=""):
+        """A finite number in [lo, hi] (lo open with ``lo_open``; ``positive``: above 0); the messages name
+        the allowed range."""
+        if positive and (lo is None or lo <= 0):
+            lo, lo_open = 0.0, True
+        allowed = allowed_range(lo, hi, lo_open, False, unit) if lo is not None or hi is not None else ""
+        x = self.number(key, v, allowed)
         if not math.isfinite(x):
-            self.err(key, f"{v!r} must be finite")
-        if positive and x <= 0:
-            self.err(key, f"{v!r} must be > 0")
-        if lo is not None and (x < lo or (lo_open and x == lo)):
-            self.err(key, f"{v!r} must be {'>' if lo_open else '>='} {lo:g}")
-        if hi is not None and x > hi:
-            self.err(key, f"{v!r} must be <= {hi:g}")
+            self.err(key, f"{v!r} must be a finite number{'; the allowed range is ' + allowed if allowed else ''}")
+        if (lo is not None and (x < lo or (lo_open and x == lo))) or (hi is not None and x > hi):
+            self.err(key, f"{v!r} is outside the allowed range {allowed}")
         return x
 
     def integer(self, key, v, lo=0, hi=2 ** 62):
         """A whole number in [lo, hi]."""
-        x = self.num(key, v)
+        x = self.num(key, v, lo, hi, lo_open=False)
         if x != math.floor(x):
-            self.err(key, f"{v!r} must be a whole number")
-        if not lo <= x <= hi:
-            self.err(key, f"{v!r} must be in [{lo}, {hi:.3g}]")
+            self.err(key, f"{v!r} must be a whole number in {allowed_range(lo, hi, False, False)}")
         return int(x)
 
     def flag(self, key, v):
@@ -223,7 +225,7 @@ class Scene:
         return table[key]
 
     def radius(self, key, v):
-        return self.num(key, v, lo=RADIUS_MIN, hi=RADIUS_MAX, lo_open=False)
+        return self.num(key, v, lo=RADIUS_MIN, hi=RADIUS_MAX, lo_open=False, unit="m")
 
     def npz(self, key, name, arrays):
         """Arrays from an npz file: {name: (trailing shape, required)}; first axes must agree."""
@@ -319,7 +321,7 @@ class Scene:
         self.collisions = self.choice("models.collisions", models.get("collisions", "dem"), COLLISION_MODELS)
 
     def _parse_materials(self, d):
-        from .materials import Material
+        from .materials import RANGES, Material
         mats = d.get("materials", [{"name": "default"}])
         if not mats:
             self.err("materials", "is empty: give at least one [[materials]] table (or leave the key out)")
@@ -330,7 +332,8 @@ class Scene:
                 self.err(f"materials[{k}].name", f"{_short(name)} must be a non-empty string")
             if name in self.mat_index:
                 self.err(f"materials[{k}].name", f"{name!r} is already the name of materials[{self.mat_index[name]}]")
-            vals = {key: self.num(f"materials[{k}].{key}", m[key]) for key in m if key != "name"}
+            vals = {key: self.number(f"materials[{k}].{key}", m[key], allowed_range(*RANGES[key]))
+                    for key in m if key != "name"}      # ranges (and NaN/inf) checked by Material
             try:
                 self.materials.append(Material().with_(**vals))
             except InputError as e:
@@ -344,8 +347,8 @@ class Scene:
         return self.mat_index[nm]
 
     def _per_particle(self, key, v, n, width):
-        """One value (number or 3-vector) for all n particles, or a list of n of them."""
-        one = (lambda k, x: self.num(k, x)) if width == 1 else (lambda k, x: self.vec(k, x, width))
+        """One value (a radius or a 3-vector) for all n particles, or a list of n of them."""
+        one = self.radius if width == 1 else (lambda k, x: self.vec(k, x, width))
         if isinstance(v, (list, tuple)) and (width == 1 or (v and isinstance(v[0], (list, tuple)))):
             if len(v) != n:
                 self.err(key, f"has {len(v)} entries for {n} particles")

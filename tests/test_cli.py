@@ -31,21 +31,43 @@ def test_critical_json_keys(capsys):
         assert k in d
 
 
+RADIUS = "[1e-09, 0.01] m"
+E_RANGE = "[100000, 1e+13] Pa"
+
+
 @pytest.mark.parametrize("args,needle", [
-    (["collide", "--r1", "-1e-6"], "r1"), (["collide", "--r2", "0"], "r2"), (["collide", "--E", "0"], "E"),
-    (["collide", "--rho", "-5"], "rho"), (["collide", "--nu", "0.5"], "nu"), (["collide", "--e0", "1.5"], "e0"),
-    (["collide", "--mu", "-0.1"], "mu"), (["collide", "--theta", "90"], "theta"),
-    (["collide", "--v", "inf"], "v"), (["collide", "--gamma", "nan"], "gamma"),
-    (["collide", "--sliding", "maybe"], "sliding"), (["collide", "--break-at", "never"], "break-at"),
-    (["collide", "--wall-E", "-1", "--r2", "wall"], "E"), (["collide", "--E2", "-3"], "E"),
-    (["critical", "--rtol", "0"], "rtol"), (["collide", "--dt", "-1"], "dt"),
-    (["sweep", "--n", "0"], "n"), (["fit", "--n-fit", "2"], "n-fit"), (["criterion", "--vn", "1", "--r2", "x"], "r2"),
-    (["criterion", "--vn", "nan"], "vn"),
+    (["collide", "--r1", "-1e-6"], f"r1 = -1e-06 is outside the allowed range {RADIUS}"),  # was taken for a flag
+    (["collide", "--r1", "-inf"], f"r1 = -inf must be a finite number; the allowed range is {RADIUS}"),
+    (["collide", "--r2", "0"], f"r2 = 0.0 is outside the allowed range {RADIUS}"),
+    (["collide", "--E", "0"], f"--E = 0.0 is outside the allowed range {E_RANGE}"),
+    (["collide", "--rho", "-5"], "--rho = -5.0 is outside the allowed range [1, 100000] kg/m^3"),
+    (["collide", "--nu", "0.5"], "--nu = 0.5 is outside the allowed range (-1, 0.5)"),
+    (["collide", "--e0", "1.5"], "--e0 = 1.5 is outside the allowed range (0, 1]"),
+    (["collide", "--mu", "-0.1"], "--mu = -0.1 is outside the allowed range [1e-06, 10]: or exactly 0"),
+    (["collide", "--theta", "90"], "theta = 90.0 is outside the allowed range [0, 90) degrees"),
+    (["collide", "--theta", "nan"], "theta = nan must be a finite number; the allowed range is [0, 90) degrees"),
+    (["collide", "--v", "inf"], "v = inf must be a finite number; the allowed range is [1e-06, 1000] m/s"),
+    (["collide", "--v", "-0.3"], "v = -0.3 is outside the allowed range [1e-06, 1000] m/s"),
+    (["collide", "--gamma", "nan"], "--gamma = nan must be a finite number; the allowed range is [1e-06, 10] J/m^2"),
+    (["collide", "--omega1", "-1,0,nan"], "omega1[2] = nan must be a finite number"),
+    (["collide", "--sliding", "maybe"], "argument --sliding: 'maybe' is not 'on' or 'off'"),
+    (["collide", "--break-at", "never"], "argument --break-at: invalid choice: 'never'"),
+    (["collide", "--wall-E", "-1", "--r2", "wall"], f"--wall-E = -1.0 is outside the allowed range {E_RANGE}"),
+    (["collide", "--E2", "-3"], f"--E2 = -3.0 is outside the allowed range {E_RANGE}"),
+    (["collide", "--E2", "-inf"], f"--E2 = -inf must be a finite number; the allowed range is {E_RANGE}"),
+    (["critical", "--rtol", "0"], "rtol = 0.0 is outside the allowed range [1e-09, 0.5]"),
+    (["critical", "--rtol", "nan"], "rtol = nan must be a finite number; the allowed range is [1e-09, 0.5]"),
+    (["collide", "--dt", "-1"], "dt = -1.0 is outside the allowed range (0, "),
+    (["collide", "--dt", "-1e-12"], "dt = -1e-12 is outside the allowed range (0, "),
+    (["sweep", "--n", "0"], "--n = 0 must be at least 1"), (["fit", "--n-fit", "2"], "--n-fit = 2 must be at least 10"),
+    (["criterion", "--vn", "1", "--r2", "x"], "argument --r2: 'x' is not a number"),
+    (["criterion", "--vn", "nan"], "vn = nan must be a finite number; the allowed range is [1e-06, 1000] m/s"),
+    (["criterion", "--vn", "1", "--vt", "-1e-3"], "vt = -0.001 is outside the allowed range [0, 1000] m/s"),
 ])
 def test_bad_input_is_one_line_and_exit_2(args, needle):
     code, out, err = run(*args)
     assert code == 2
-    assert len(err.strip().splitlines()) == 1 and needle in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1 and err.startswith("agglo: error: ") and needle in err, err
 
 
 def test_bad_input_writes_nothing(tmp_path):
