@@ -82,13 +82,19 @@ def onoff(s):
 
 def radius_or_wall(s):
     """A radius [m], the word ``wall`` (returned as ``'wall'``) or ``fibre:RC`` (a fibre of radius RC [m],
-    returned as the string; criteria.parse_r2 reads it)."""
+    returned as the string; criteria.parse_r2 reads it). NaN and inf are refused (a wall is 'wall')."""
     t = s.strip().lower()
     if t == "wall":
         return "wall"
     if t.startswith(("fibre:", "fiber:")):
         return s                          # checked by criteria.parse_r2, which names the range
-    return real(s)
+    r = real(s)
+    if r != r or r in (float("inf"), float("-inf")):  # the API reads r2 = inf as a wall: here that is 'wall'
+        from .errors import allowed_range
+        from .materials import RANGES
+        raise argparse.ArgumentTypeError(f"{s!r} must be a finite number; the allowed range is "
+                                         f"{allowed_range(*RANGES['radius'][:5])}, or 'wall', or 'fibre:RC'")
+    return r
 
 
 def count(s):

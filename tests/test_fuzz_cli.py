@@ -5,7 +5,11 @@ stderr naming the flag (or, for a combination, the small-strain refusal that nam
 traceback (an exception escaping main() fails the test) and never a signal (the subprocess cases).
 
 In-process through agglo.cli.main for speed; the sub-models stay at their defaults so no new kernel is
-compiled. Bounded: a few hundred examples in all, well under a minute once the kernels are cached."""
+compiled. Bounded: a few hundred examples in all, well under a minute once the kernels are cached.
+
+Deterministic: every test runs with ``derandomize=True`` (hypothesis draws its examples from a seed fixed by
+the test's own source) and no example database, so a failure reproduces on the next run and on any machine
+with the same hypothesis version; the failing argv is in the assertion message."""
 import contextlib
 import io
 import json
@@ -45,8 +49,9 @@ def values(flag):
 COLLIDE = ["r1", "r2", "v", "theta", "b", "dt", "steps-per-period"] + MATERIAL + ["E2", "rho2", "gamma2"]
 CRITICAL = ["r1", "r2", "theta", "rtol"] + MATERIAL
 CRITERION = ["vn", "vt", "r1", "r2"] + MATERIAL + ["E2", "mu2", "wall-E", "wall-gamma", "wall-mu"]
+COUNTS = ("steps-per-period",)                   # whole numbers: 'nan' is "not a whole number"
 BAD_COUNTS = st.sampled_from(["0", "-1", "1.5", "", "x", "1e3", "nan", "-0"])
-SETTINGS = settings(max_examples=60, deadline=None, database=None,
+SETTINGS = settings(max_examples=60, deadline=None, database=None, derandomize=True,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 
 
@@ -79,16 +84,26 @@ def names(message, flag):
     return "would compress the contact" in message or "small-overlap validity" in message
 
 
-def check(argv, flag, outcome_key):
+def non_finite(value):
+    try:
+        return not math.isfinite(float(value))
+    except ValueError:
+        return False
+
+
+def check(argv, flag, outcome_key, value):
     code, out, err = call(argv)
     if code == 0:
         d = json.loads(out)
         assert outcome_key in d and finite(d), (argv, d)
+        assert not non_finite(value), (argv, d)          # NaN and inf are never accepted
     else:
         assert code == 2, (argv, code, err)
         lines = err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("agglo: error: "), (argv, err)
         assert names(lines[0], flag), (argv, err)
+        if non_finite(value) and flag not in COUNTS:     # a NaN or inf is refused naming the range
+            assert "must be a finite number; the allowed range is " in lines[0], (argv, err)
         assert out == ""
     return code
 
@@ -97,7 +112,7 @@ def check(argv, flag, outcome_key):
 @given(data=st.data(), flag=st.sampled_from(COLLIDE))
 def test_collide_flags(data, flag):
     value = data.draw(values(flag))
-    check(["collide", f"--{flag}={value}", "--json"], flag, "outcome")
+    check(["collide", f"--{flag}={value}", "--json"], flag, "outcome", value)
 
 
 @SETTINGS
@@ -105,19 +120,19 @@ def test_collide_flags(data, flag):
 def test_critical_flags(data, flag):
     value = data.draw(values(flag))
     rtol = [] if flag == "rtol" else ["--rtol", "0.3"]
-    check(["critical", f"--{flag}={value}", "--json", *rtol], flag, "v_c")
+    check(["critical", f"--{flag}={value}", "--json", *rtol], flag, "v_c", value)
 
 
-@settings(max_examples=150, deadline=None, database=None)
+@settings(SETTINGS, max_examples=150)
 @given(data=st.data(), flag=st.sampled_from(CRITERION), vn=st.sampled_from(["0.05", "0.5", "3"]))
 def test_criterion_flags(data, flag, vn):
     value = data.draw(values(flag))
     extra = ["--r2", "wall"] if flag.startswith("wall-") else []
     vn_arg = [] if flag == "vn" else ["--vn", vn]
-    check(["criterion", f"--{flag}={value}", *vn_arg, *extra, "--json"], flag, "stick")
+    check(["criterion", f"--{flag}={value}", *vn_arg, *extra, "--json"], flag, "stick", value)
 
 
-@settings(max_examples=40, deadline=None, database=None)
+@settings(SETTINGS, max_examples=40)
 @given(argv=st.sampled_from([["sweep", "--n"], ["fit", "--n-fit"], ["fit", "--n-holdout"],
                              ["critical", "--steps-per-period"], ["study", "--rtol"]]),
        value=BAD_COUNTS)
@@ -128,6 +143,37 @@ def test_counts_and_others_refuse_bad_values(argv, value, tmp_path_factory):
     code, stdout, err = call([argv[0], f"{argv[1]}={value}", *extra])
     assert code == 2 and len(err.strip().splitlines()) == 1 and names(err, argv[1].lstrip("-")), (argv, value, err)
     assert not any(out.iterdir())                     # nothing written
+
+
+CORPUS = ["nan", "inf", "-inf", "-1e-6", "-1e300"]
+
+
+@pytest.mark.parametrize("cmd,flags,key", [("collide", COLLIDE, "outcome"), ("critical", CRITICAL, "v_c"),
+                                           ("criterion", CRITERION, "stick")])
+def test_fixed_corpus_on_every_flag(cmd, flags, key):
+    """The same breadth on every run: each numeric flag with NaN, inf and negative numbers, written as two
+    tokens (``--r1 -1e-6``, which argparse once took for a flag), beside the random examples above."""
+    extra = {"critical": ["--rtol", "0.3"], "criterion": ["--vn", "0.5"]}.get(cmd, [])
+    for flag in flags:
+        for value in CORPUS:
+            more = [] if f"--{flag}" in extra else list(extra)          # the flag itself is the one fuzzed
+            more += ["--r2", "wall"] if flag.startswith("wall-") else []
+            check([cmd, f"--{flag}", value, *more, "--json"], flag, key, value)
+
+
+def test_examples_are_the_same_on_every_run():
+    """derandomize: two runs of one strategy under SETTINGS draw the same examples (a failure reproduces)."""
+    runs = []
+    for _ in range(2):
+        seen = []
+
+        @SETTINGS
+        @given(data=st.data(), flag=st.sampled_from(COLLIDE))
+        def draw(data, flag):
+            seen.append((flag, data.draw(values(flag))))
+        draw()
+        runs.append(seen)
+    assert runs[0] == runs[1] and len(set(runs[0])) > 30
 
 
 @pytest.mark.parametrize("argv", [["--version"], ["--help"], ["run", "--help"], ["collide", "--help"],

@@ -120,10 +120,14 @@ def test_wall_equals_equivalent_sphere_pair_head_on():
 
 
 def test_grazing_and_extreme_angles_are_finite():
-    for theta in (0.0, 89.0, 89.9):
+    """At 1 m/s: head-on is 8.7 x the reference V_C (rebounds); at 89 and 89.9 deg the normal speed is 3 x and
+    30 x below V_CN at 89 deg (sticks)."""
+    vcn89 = critical_velocity(theta=89.0, rtol=1e-2).v_cn
+    assert 1.0 > 5 * REF_VC["default"] and math.cos(math.radians(89.0)) < 0.5 * vcn89
+    for theta, expect in ((0.0, "rebound"), (89.0, "stick"), (89.9, "stick")):
         r = agglo.collide(v=1.0, theta=theta)
         d = r.to_dict()
-        assert r.outcome in ("stick", "rebound")
+        assert r.outcome == expect, (theta, r.outcome)
         assert all(np.isfinite(x) for x in (r.e_n, r.max_overlap_m, r.energy["closure_error"]))
         assert np.all(np.isfinite(d["v_post"])) and np.all(np.isfinite(d["omega_post"]))
 
@@ -149,7 +153,11 @@ def test_history_records_the_collision():
 def test_refuses_overlaps_beyond_small_strain():
     with pytest.raises(agglo.InputError, match="of the smaller radius"):
         agglo.collide(v=100.0, material=Material(E=1e6))
-    assert agglo.collide(v=0.3, material=Material(E=1e8)).outcome in ("stick", "rebound")
+    # JKR: V_C ~ E*^(-1/3) at fixed gamma, R, rho and e0 (sqrt(2 W/m*), W ~ (gamma^5 R^4/E*^2)^(1/3)), so
+    # E = 1e8 Pa has V_C = 100^(1/3) x the reference's 0.115 m/s = 0.53 m/s: 0.3 m/s is below it and sticks
+    assert REF_VC["default"] * (Material().E / 1e8) ** (1 / 3) > 1.5 * 0.3
+    assert agglo.collide(v=0.3, material=Material(E=1e8)).outcome == "stick"
+    assert agglo.collide(v=1.0, material=Material(E=1e8)).outcome == "rebound"     # 1.9 x above it
     with pytest.raises(agglo.InputError, match="validity"):    # sticky and soft: V_C is beyond small strain
         critical_velocity(material=Material(E=1e6), theta=30, rtol=1e-2)
 

@@ -364,7 +364,7 @@ def test_fuzz_scene_keys():
                                        st.one_of(st.floats(), st.text(max_size=3)), max_size=3),
                        st.just(DELETE))
 
-    @hyp.settings(max_examples=400, deadline=None, database=None,
+    @hyp.settings(max_examples=400, deadline=None, database=None, derandomize=True,      # reproducible
                   suppress_health_check=list(hyp.HealthCheck))
     @hyp.given(st.sampled_from(KEYS), values, st.sampled_from(KEYS), values)
     def one(k1, v1, k2, v2):
