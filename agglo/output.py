@@ -78,25 +78,66 @@ def read_h5(path):
     return out
 
 
+def cluster_stats(size_distribution):
+    """(clusters, agglomerates, mean agglomerate size, largest) from {size: count}: clusters are all
+    connected components (single particles included), agglomerates those of 2 or more particles."""
+    sizes = {int(k): int(v) for k, v in size_distribution.items()}
+    n_agg = sum(v for k, v in sizes.items() if k >= 2)
+    mean = sum(k * v for k, v in sizes.items() if k >= 2) / n_agg if n_agg else None
+    return sum(sizes.values()), n_agg, mean, max(sizes, default=0)
+
+
+def caption(stats, collector):
+    """Title of the particle panel: the capture when the scene has a collector (a wall), else what a
+    coagulation scene makes: how many agglomerates, their mean and largest size."""
+    if collector:
+        return f"deposit: {stats['deposited']} of {stats['particles_injected']} captured (x-y projection, true size)"
+    clusters, n_agg, mean, largest = cluster_stats(stats["agglomerate_size_distribution"])
+    n = stats["particles_alive"]
+    grown = (f"{n_agg} agglomerate(s) of >= 2 particles: mean size {mean:.2f}, largest {largest}" if n_agg
+             else "no agglomerate of >= 2 particles")
+    return f"{n} particles in {clusters} clusters (x-y projection, true size)\n{grown}"
+
+
+def particle_groups(alive, labels, collector, palette):
+    """[(mask, face colours, legend label)] of the particles, drawn in this order (coloured ones on top).
+    With a collector: free grey, deposited coloured by agglomerate. Without one (coagulation): single
+    particles grey, members of an agglomerate of >= 2 coloured by agglomerate (its rank among them, so the
+    first len(palette) agglomerates have distinct colours)."""
+    ids = labels["agglomerate"]
+    if collector:
+        member = labels["deposited"] & alive
+        label = "deposited (colour: agglomerate)"
+        rank = ids
+    else:
+        sizes = np.bincount(ids[alive], minlength=1)
+        member = alive & (sizes[np.maximum(ids, 0)] >= 2)
+        label = "in an agglomerate (colour: agglomerate)"
+        rank = np.cumsum(sizes >= 2)[np.maximum(ids, 0)] - 1
+    other = alive & ~member
+    return [(other, "0.85", "free particle" if collector else "single particle"),
+            (member, palette[rank[member] % len(palette)], label)]
+
+
 def plots(path, sysm, stats, labels):
     """deposit.png: (1) the particles projected on the x-y plane at their true size (discs of their radius in
-    data units), free ones grey, deposited ones coloured by agglomerate, walls drawn (a cylinder along z
-    as its disc, a plane whose normal lies in the x-y plane as its line); the legend lists only what is
-    drawn. (2) agglomerate-size and (3) coordination-number distributions, on a linear count axis unless
-    the counts span more than a factor 100."""
+    data units), walls drawn (a cylinder along z as its disc, a plane whose normal lies in the x-y plane as its
+    line); with a wall to deposit on, free particles grey and deposited ones coloured by agglomerate, titled
+    with the capture; without walls (coagulation), single particles grey and agglomerates coloured, titled
+    with the agglomerate count and sizes (:func:`caption`); the legend lists only what is drawn.
+    (2) agglomerate-size and (3) coordination-number distributions, on a linear count axis unless the counts
+    span more than a factor 100."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.collections import EllipseCollection
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
-    a = sysm.alive
-    dep = labels["deposited"] & a
-    free = a & ~dep
+    collector = len(sysm.wgeom) > 0
     um = 1e6
-    fig, ax = plt.subplots(1, 3, figsize=(15, 4.6), gridspec_kw=dict(width_ratios=[1.6, 1, 1]))
+    fig, ax = plt.subplots(1, 3, figsize=(15, 5.0), gridspec_kw=dict(width_ratios=[1.6, 1, 1]))
     tab = plt.get_cmap("tab10").colors
-    palette = np.array([c for k, c in enumerate(tab) if k != 7])        # no grey: grey means free
+    palette = np.array([c for k, c in enumerate(tab) if k != 7])        # no grey: grey means free / single
     handles = []
     lo, hi = sysm.lo * um, sysm.hi * um
     for wg in sysm.wgeom:
@@ -112,25 +153,24 @@ def plots(path, sysm, stats, labels):
             ax[0].plot(q[:, 0], q[:, 1], color="k", lw=2.5)
             if not any(h.get_label() == "plane wall" for h in handles):
                 handles.append(Line2D([], [], color="k", lw=2.5, label="plane wall"))
-    for mask, colours, label in ((free, "0.85", "free particle"),
-                                 (dep, palette[labels["agglomerate"][dep] % len(palette)],
-                                  "deposited (colour: agglomerate)")):
+    for mask, colours, label in particle_groups(sysm.alive, labels, collector, palette):
         if not mask.any():
             continue
         d = 2 * sysm.r[mask] * um
         ax[0].add_collection(EllipseCollection(d, d, np.zeros(len(d)), units="xy", offsets=sysm.x[mask, :2] * um,
                                                offset_transform=ax[0].transData, facecolors=colours,
                                                edgecolors="k", linewidths=0.2))
-        handles.append(Patch(facecolor=palette[0] if mask is dep else "0.85", edgecolor="k", label=label))
+        handles.append(Patch(facecolor=colours if isinstance(colours, str) else palette[0], edgecolor="k",
+                             label=label))
     ax[0].set_xlim(lo[0], hi[0])
     ax[0].set_ylim(lo[1], hi[1])
     ax[0].set_aspect("equal")
     ax[0].set_xlabel("x (um)")
     ax[0].set_ylabel("y (um)")
-    ax[0].set_title(f"deposit: {stats['deposited']} of {stats['particles_injected']} captured (x-y projection, "
-                    "true size)", fontsize=9)
+    ax[0].set_title(caption(stats, collector), fontsize=9)
     if handles:
-        ax[0].legend(handles=handles, fontsize=7, loc="best", framealpha=0.6)
+        ax[0].legend(handles=handles, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2,
+                     frameon=False)                 # below the axes: it hides no particle
     for axis, dist, xlabel, ylabel in ((ax[1], stats["agglomerate_size_distribution"], "agglomerate size (particles)",
                                         "agglomerates"),
                                        (ax[2], stats["coordination_number_distribution"], "coordination number",
