@@ -196,3 +196,15 @@ def test_history_path_must_be_a_file_in_an_existing_folder(tmp_path, capsys):
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "--history" in err[0] and needle in err[0], err
     assert not (tmp_path / "no").exists()
+
+
+def test_run_without_a_collector_reports_clusters_not_capture(tmp_path):
+    """A scene without walls (coagulation) has nothing to capture on: the run line says what grew."""
+    import tomli_w
+    scene = {"domain": {"lo": [0.0] * 3, "hi": [1e-4] * 3, "periodic": [False] * 3},
+             "particles": [{"positions": [[5e-5, 5e-5, 5e-5], [5.6e-5, 5e-5, 5e-5]], "radius": 2.5e-6}],
+             "output": {"vtk": False, "png": False, "hdf5": False}, "stop": {"steps": 10}}
+    (tmp_path / "s.toml").write_text(tomli_w.dumps(scene))
+    code, out, err = run("run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"), "--quiet")
+    assert code == 0, err
+    assert "injected 2, 2 particles in 2 clusters: none of >= 2, escaped 0" in out and "capture" not in out, out
