@@ -256,7 +256,9 @@ class Scene:
                 self.err(f"{key}:{a}", f"has shape {arr.shape}; need (n{''.join(f', {t}' for t in tail)})")
             arr = arr.astype(np.float64)
             if not np.all(np.isfinite(arr)):
-                self.err(f"{key}:{a}", "holds NaN or inf")
+                i = np.argwhere(~np.isfinite(arr))[0]
+                self.err(f"{key}:{a}", f"holds NaN or inf ({a}[{', '.join(map(str, i))}] = {float(arr[tuple(i)])!r}); "
+                                       "values must be finite numbers")
             out[a] = arr
         return out
 

@@ -242,10 +242,11 @@ GOOD = dict(x=np.array([[5e-5, 5e-5, 5e-5], [6e-5, 5e-5, 5e-5]]), v=np.zeros((2,
     (npz_bytes(x=GOOD["x"], v=GOOD["v"]), "no array 'radius'"),
     (npz_bytes(x=GOOD["x"][:, :2], v=GOOD["v"], radius=GOOD["radius"]), "shape"),
     (npz_bytes(x=GOOD["x"], v=GOOD["v"][:1], radius=GOOD["radius"]), "entries for 2"),
-    (npz_bytes(x=GOOD["x"], v=GOOD["v"], radius=np.array([np.nan, 1e-6])), "NaN"),
+    (npz_bytes(x=GOOD["x"], v=GOOD["v"], radius=np.array([np.nan, 1e-6])), "holds NaN or inf (radius[0] = nan)"),
     (npz_bytes(x=GOOD["x"], v=GOOD["v"], radius=np.array(["a", "b"])), "dtype"),
     (npz_bytes(x=GOOD["x"], v=GOOD["v"], radius=np.array([1e-6, None], dtype=object)), "not a readable npz"),
-    (npz_bytes(x=GOOD["x"], v=GOOD["v"], radius=GOOD["radius"], density=np.array([2500.0, -1.0])), "density[1]: -1 must be > 0"),
+    (npz_bytes(x=GOOD["x"], v=GOOD["v"], radius=GOOD["radius"], density=np.array([2500.0, -1.0])),
+     "density[1]: -1 must be > 0"),
 ])
 def test_bad_particle_file(tmp_path, content, reason):
     write(tmp_path, "p.npz", content)
@@ -265,8 +266,9 @@ def test_good_particle_file_is_accepted(tmp_path):
     (dict(u=np.zeros((4, 4, 3)), origin=np.zeros(3), spacing=np.ones(3)), "shape"),
     (dict(u=np.zeros((1, 4, 4, 3)), origin=np.zeros(3), spacing=np.ones(3)), "n >= 2"),
     (dict(u=np.zeros((4, 4, 4, 3)), origin=np.zeros(2), spacing=np.ones(3)), "3 numbers"),
-    (dict(u=np.zeros((4, 4, 4, 3)), origin=np.zeros(3), spacing=np.array([1.0, 0.0, 1.0])), "[1.0, 0.0, 1.0] must be > 0"),
-    (dict(u=np.full((4, 4, 4, 3), np.inf), origin=np.zeros(3), spacing=np.ones(3)), "NaN"),
+    (dict(u=np.zeros((4, 4, 4, 3)), origin=np.zeros(3), spacing=np.array([1.0, 0.0, 1.0])),
+     "[1.0, 0.0, 1.0] must be > 0"),
+    (dict(u=np.full((4, 4, 4, 3), np.inf), origin=np.zeros(3), spacing=np.ones(3)), "(u[0, 0, 0, 0] = inf)"),
     ("truncated", "not a readable npz"),
 ])
 def test_bad_flow_grid_file(tmp_path, arrays, reason):
