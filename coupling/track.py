@@ -37,7 +37,7 @@ from time import perf_counter
 import numpy as np
 from numba import njit, prange
 
-from agglo.errors import InputError
+from agglo.errors import InputError, check_range
 from criteria.kernel import FIBRE, G_KSTICK, WALL, outcome_scalar
 
 from .foamfile import read_list, strip
@@ -279,10 +279,11 @@ def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gra
     n = len(x)
     v = np.array(v, float).reshape(n, 3)
     d = np.broadcast_to(np.asarray(d, float), (n,)).copy()
-    if (d <= 0).any() or not np.isfinite(d).all():
-        raise InputError(f"particle diameter {d[~(d > 0)][0] if (d <= 0).any() else 'inf'} must be > 0 m")
-    if not (t_end > 0 and math.isfinite(t_end)):
-        raise InputError(f"--time-end {t_end!r} must be > 0 s")
+    bad = ~(np.isfinite(d) & (d > 0))
+    if bad.any():
+        i = int(np.nonzero(bad)[0][0])
+        raise InputError(f"particle {i}: diameter {float(d[i])!r} is outside the allowed range (0, inf) m")
+    t_end = check_range("--time-end", t_end, 0.0, None, unit="s")
     cell = mesh.locate(x)
     if (cell < 0).any():
         i = int(np.nonzero(cell < 0)[0][0])
@@ -293,8 +294,7 @@ def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gra
     if dt is None:                  # a quarter of the smallest cell per step at the fastest gas/particle speed
         vmax = max(float(np.abs(U).max()), float(np.abs(v).max()), 1e-12)
         dt = 0.25 * float(mesh.h.min()) / vmax
-    if not (dt > 0):
-        raise InputError(f"--dt {dt!r} must be > 0 s")
+    dt = check_range("--dt", dt, 0.0, None, unit="s")
     names = [p[0] for p in mesh.patches]
     wm = wall_materials or {}
     unknown = set(wm) - set(names)

@@ -208,3 +208,26 @@ def test_run_without_a_collector_reports_clusters_not_capture(tmp_path):
     code, out, err = run("run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"), "--quiet")
     assert code == 0, err
     assert "injected 2, 2 particles in 2 clusters: none of >= 2, escaped 0" in out and "capture" not in out, out
+
+
+def test_track_refuses_non_finite_times_and_diameters(tmp_path, capsys):
+    """--time-end and --dt take (0, inf) s; inf was accepted as a step, NaN diameters were called 'inf'."""
+    import numpy as np
+    from coupling import cases
+    f = cases.CHANNEL
+    case = str(tmp_path / "c")
+    cases.impact_box(case, (0, 0, 0), (f["L"], f["H"], f["Z"]), (4, 2, 2), walls=("ymin",), U=cases.channel_flow)
+    x = np.array([[2e-3, 1e-3, 2e-3], [3e-3, 1e-3, 2e-3]])
+    np.savez(tmp_path / "p.npz", x=x, v=np.zeros((2, 3)), d=np.full(2, 5e-6))
+    np.savez(tmp_path / "nan.npz", x=x, v=np.zeros((2, 3)), d=np.array([5e-6, np.nan]))
+    base = ["track", case, "--out", str(tmp_path / "o")]
+    for extra, needle in (
+            (["--time-end", "nan"], "--time-end = nan must be a finite number; the allowed range is (0, inf) s"),
+            (["--time-end", "-1e-6"], "--time-end = -1e-06 is outside the allowed range (0, inf) s"),
+            (["--time-end", "1", "--dt", "inf"], "--dt = inf must be a finite number; the allowed range is (0, inf)")):
+        assert main([*base, "--particles", str(tmp_path / "p.npz"), *extra]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and needle in err[0], err
+    assert main([*base, "--particles", str(tmp_path / "nan.npz"), "--time-end", "1"]) == 2
+    assert "particle 1: diameter nan is outside the allowed range (0, inf) m" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
