@@ -72,7 +72,7 @@ def test_bad_input_is_one_line_and_exit_2(args, needle):
 
 def test_bad_input_writes_nothing(tmp_path):
     code, _, err = run("study", "--out", str(tmp_path / "o"), "--angles", "10,95")
-    assert code == 2 and "95" in err
+    assert code == 2 and "--angles: 95 is outside [0, 90) degrees" in err
     assert not (tmp_path / "o").exists()
 
 
@@ -96,7 +96,7 @@ def test_impact_parameter_and_spin_flags(capsys):
     assert d["inputs"]["theta_deg"] == pytest.approx(30.0)
     assert d["inputs"]["omega1"] == [0.0, 0.0, 1e5]
     code, _, err = run("collide", "--omega1", "1,2")
-    assert code == 2 and "omega1" in err
+    assert code == 2 and "argument --omega1: '1,2' is not three comma-separated numbers x,y,z" in err
 
 
 @pytest.mark.parametrize("call,needle", [
