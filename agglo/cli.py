@@ -247,6 +247,12 @@ def cmd_demo(a):
 
 
 def cmd_report(a):
+    if a.which == "surrogate":
+        from criteria.surrogate import cmd_surrogate     # the criterion model against the DEM (criteria.surrogate)
+        return cmd_surrogate(a)
+    for flag in ("seeds", "scenes", "fibre_count", "plate_count", "coagulation_count"):
+        if getattr(a, flag) is not None:
+            raise InputError(f"--{flag.replace('_', '-')} is an option of agglo report surrogate only")
     from . import report
     from .io import folder_lock
     with folder_lock(a.out):
@@ -297,9 +303,14 @@ def _fill_demo(d):
 
 
 def _fill_report(rr):
-    rr.add_argument("which", choices=("accuracy", "stability"))
+    rr.add_argument("which", choices=("accuracy", "stability", "surrogate"))
     rr.add_argument("--out", default="report_out")
     rr.add_argument("--quick", action="store_true", help="accuracy: a shorter ladder (for a quick look)")
+    rr.add_argument("--seeds", type=count, help="surrogate: seeds per scene and model (default 3; 2 .. 100)")
+    rr.add_argument("--scenes", help="surrogate: comma-separated scenes (default fibre,plate,coagulation)")
+    for name, n in (("fibre", 30), ("plate", 20), ("coagulation", 60)):
+        rr.add_argument(f"--{name}-count", type=count,
+                        help=f"surrogate: particles of the {name} scene (default {n}; 2 .. 100000)")
     rr.set_defaults(func=cmd_report)
 
 
@@ -309,7 +320,8 @@ SUBCOMMANDS = {
     "study": ("the seed's oblique-collision study: V_CN against angle, with a plot", _fill_study),
     "run": ("run a many-body scene (TOML): deposition, coagulation", _fill_run),
     "demo": ("the main job: fibre deposition (embedded scene), VTK + PNG + summary", _fill_demo),
-    "report": ("error against run time (accuracy) or stiff/extreme cases (stability)", _fill_report),
+    "report": ("error against run time (accuracy; surrogate: criterion model vs DEM) or stiff/extreme cases "
+               "(stability)", _fill_report),
 }
 
 

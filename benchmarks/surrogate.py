@@ -1,98 +1,106 @@
-"""The criterion collision model against the full DEM on the demo's fibre scene, over an ensemble of seeds.
+"""Per-particle fates of the criterion collision model against the full DEM, same seed, same injection.
 
-    python benchmarks/surrogate.py --seeds 3 --out surrogate_out
+    python benchmarks/surrogate.py --scene fibre --seeds 1,2 --count 120 --out fates_out
 
-For each seed (the scene's [scene] seed: source positions and sizes), the scene runs with both models
-(no frames written); per model the capture efficiency and the deposited count with their ensemble mean and
-standard error, and the wall time per run. Writes surrogate.md, surrogate.csv and surrogate.png (capture
-efficiency with error bars against wall time) into --out, and says whether the two agree within the
-combined error.
+The ensemble comparison itself is ``agglo report surrogate`` (criteria.surrogate); this script is its
+diagnosis: for each seed it runs both models on the same scene (the particles of a source are drawn from
+a generator seeded by (seed, source, n) in both, so particle n has the same radius and first draw of its
+injection point) and classifies each injected particle at the end:
+
+    wall     stuck on the wall itself (DEM: bonded to the wall; criterion: its contact is the wall)
+    deposit  stuck on deposited particles only (DEM: bonded into a wall-bonded agglomerate, not to the wall)
+    free     still in flight (DEM: alive, not in a deposit; also a free agglomerate)
+    escaped  left the domain (or, criterion, blocked at injection)
+
+and prints the fate-against-fate table (rows DEM, columns criterion) and, for the DEM, how many deposit
+particles sit in wall-bonded agglomerates against those bonded to free particles first. Writes
+fates.csv (seed, n, radius, dem, criterion) and fates.json (the tables) into --out.
 """
 import argparse
-import math
+import json
 import os
 import sys
-import tempfile
 import time
-import tomllib
 
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+FATES = ("wall", "deposit", "free", "escaped")
 
 
-def scene_for(seed, path):
-    from agglo.scene import Scene
-    with open(path, "rb") as f:
-        d = tomllib.load(f)
-    d["scene"]["seed"] = seed
-    d["output"] = {"vtk": False, "hdf5": False, "png": False, "every": 10 ** 9}
-    return Scene(d, source=path)
+def dem_fates(scene, tmp):
+    from agglo.analysis import deposited_mask
+    from agglo.contact import layout as L
+    from agglo.run import Runner
+    t0 = time.perf_counter()
+    rn = Runner(scene, tmp, progress=False)
+    summ = rn.run()
+    s = rn.sysm
+    n = s.count
+    dep = deposited_mask(s)[:n]
+    on_wall = (s.wh[:n, :, L.H_BOND].sum(1) > 0) & s.alive[:n]
+    fate = np.where(~s.alive[:n], "escaped", np.where(on_wall, "wall", np.where(dep, "deposit", "free")))
+    return fate, s.r[:n].copy(), summ, time.perf_counter() - t0
 
 
-def one(seed, model, path):
-    with tempfile.TemporaryDirectory() as tmp:
-        sc = scene_for(seed, path)
-        t0 = time.perf_counter()
-        if model == "dem":
-            from agglo.run import Runner
-            s = Runner(sc, tmp, progress=False).run()
-        else:
-            from criteria.collisions import run
-            s = run(sc, tmp, progress=False)
-        return dict(seed=seed, model=model, capture_efficiency=s["capture_efficiency"], deposited=s["deposited"],
-                    injected=s["particles_injected"], wall_time_s=time.perf_counter() - t0)
+def criterion_fates(scene, tmp):
+    from criteria.collisions import CriterionRun
+    from criteria import collisions_kernel as K
+    t0 = time.perf_counter()
+    run = CriterionRun(scene, tmp, progress=False)
+    summ = run.run()
+    m = run.model
+    n = int(m.n_next[0])
+    fate = np.full(n, "free", dtype=object)
+    fate[(m.state[:n] == K.ESCAPED) | (m.state[:n] == K.BLOCKED)] = "escaped"
+    nc = int(m.ncon[0])
+    for i, j in zip(m.ci[:nc], m.cj[:nc]):
+        fate[i] = "wall" if j < 0 else "deposit"
+    return fate.astype(str), m.r[:n].copy(), summ, time.perf_counter() - t0
+
+
+def table(a, b):
+    return {fa: {fb: int(((a == fa) & (b == fb)).sum()) for fb in FATES} for fa in FATES}
 
 
 def main():
+    from criteria.surrogate import scene_for
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--out", default="surrogate_out")
-    ap.add_argument("--scene", default=os.path.join(ROOT, "agglo", "scenes", "fibre_deposition.toml"))
+    ap.add_argument("--scene", default="fibre", choices=("fibre", "plate"))
+    ap.add_argument("--seeds", default="1")
+    ap.add_argument("--count", type=int, default=120)
+    ap.add_argument("--out", default="fates_out")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
-    one(0, "criterion", a.scene)      # first call compiles: warm-up on seed 0, not counted (the DEM kernel
-    #                                   is loaded from the on-disk cache in its first run: about a second)
-    rows = [one(seed, model, a.scene) for seed in range(1, a.seeds + 1) for model in ("criterion", "dem")]
-    stats = {}
-    for model in ("criterion", "dem"):
-        r = [x for x in rows if x["model"] == model]
-        ce = np.array([x["capture_efficiency"] for x in r])
-        wt = np.array([x["wall_time_s"] for x in r])
-        stats[model] = dict(ce=ce.mean(), ce_err=ce.std(ddof=1) / math.sqrt(len(ce)) if len(ce) > 1 else math.nan,
-                            dep=np.mean([x["deposited"] for x in r]), wall=wt.mean())
-    c, d = stats["criterion"], stats["dem"]
-    diff, comb = c["ce"] - d["ce"], math.hypot(c["ce_err"], d["ce_err"])
-    agree = abs(diff) <= 2 * comb
-    lines = ["# Criterion collision model against the full DEM: fibre scene", "",
-             f"Scene {os.path.basename(a.scene)}, seeds 1..{a.seeds}; mean +- standard error over the seeds.", "",
-             "| model | capture efficiency | deposited | wall time per run (s) |", "|---|---|---|---|"]
-    for model, s in stats.items():
-        lines.append(f"| {model} | {s['ce']:.3f} +- {s['ce_err']:.3f} | {s['dep']:.1f} | {s['wall']:.2f} |")
-    lines += ["", f"Difference {diff:+.3f} against a combined error of {comb:.3f}: "
-              + ("agree within 2 combined errors." if agree else "do NOT agree within 2 combined errors."),
-              f"Wall-time ratio DEM/criterion: {d['wall'] / c['wall']:.0f}."]
-    with open(os.path.join(a.out, "surrogate.md"), "w") as f:
-        f.write("\n".join(lines) + "\n")
-    with open(os.path.join(a.out, "surrogate.csv"), "w") as f:
-        f.write("seed,model,capture_efficiency,deposited,injected,wall_time_s\n")
-        for x in rows:
-            f.write(f"{x['seed']},{x['model']},{x['capture_efficiency']},{x['deposited']},{x['injected']},"
-                    f"{x['wall_time_s']:.3f}\n")
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(5, 4))
-    for model, s in stats.items():
-        ax.errorbar(s["wall"], s["ce"], yerr=s["ce_err"], fmt="o", capsize=4, label=model)
-    ax.set_xscale("log")
-    ax.set_xlabel("wall time per run (s)")
-    ax.set_ylabel("capture efficiency")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(os.path.join(a.out, "surrogate.png"), dpi=110)
-    print("\n".join(lines))
+    import tempfile
+    out, csv = {}, ["seed,n,radius,dem,criterion"]
+    for seed in [int(s) for s in a.seeds.split(",")]:
+        sc = scene_for(a.scene, seed, a.count)
+        with tempfile.TemporaryDirectory() as t1, tempfile.TemporaryDirectory() as t2:
+            fd, rd, sd, wd = dem_fates(sc, t1)
+            fc, rc, scs, wc = criterion_fates(sc, t2)
+        n = min(len(fd), len(fc))
+        assert np.allclose(rd[:n], rc[:n], rtol=1e-12), "particle n differs between the two models"
+        tab = table(fd[:n], fc[:n])
+        out[seed] = dict(table=tab, dem=dict(capture=sd["capture_efficiency"], wall_s=wd,
+                                             counts={f: int((fd == f).sum()) for f in FATES}),
+                         criterion=dict(capture=scs["capture_efficiency"], wall_s=wc, events=scs["events"],
+                                        counts={f: int((fc == f).sum()) for f in FATES}),
+                         mean_radius={f"dem_{f}": float(rd[fd == f].mean()) if (fd == f).any() else None
+                                      for f in FATES} | {f"criterion_{f}": float(rc[fc == f].mean())
+                                                         if (fc == f).any() else None for f in FATES})
+        csv += [f"{seed},{i},{rd[i]:.6e},{fd[i]},{fc[i]}" for i in range(n)]
+        print(f"seed {seed}: DEM capture {sd['capture_efficiency']:.3f} ({wd:.1f} s), criterion "
+              f"{scs['capture_efficiency']:.3f} ({wc:.2f} s); rows DEM, columns criterion:")
+        print("          " + " ".join(f"{f:>8s}" for f in FATES))
+        for fa in FATES:
+            print(f"{fa:>9s} " + " ".join(f"{tab[fa][fb]:8d}" for fb in FATES))
+        print(f"criterion events: {scs['events']}", flush=True)
+        with open(os.path.join(a.out, "fates.json"), "w") as f:
+            json.dump(out, f, indent=1)
+        with open(os.path.join(a.out, "fates.csv"), "w") as f:
+            f.write("\n".join(csv) + "\n")
 
 
 if __name__ == "__main__":
