@@ -15,6 +15,14 @@ injection point) and classifies each injected particle at the end:
 and prints the fate-against-fate table (rows DEM, columns criterion) and, for the DEM, how many deposit
 particles sit in wall-bonded agglomerates against those bonded to free particles first. Writes
 fates.csv (seed, n, radius, dem, criterion) and fates.json (the tables) into --out.
+
+    python benchmarks/surrogate.py --isolated 40 --seeds 1 --out iso_out
+
+runs particles 0..K-1 of the fibre scene's seed each on its own: all start at t = 0 at their injection
+point with the local gas velocity, each in its own 10 um slice of a longer periodic fibre (the flow has no
+component along the fibre and the impact normals are radial, so no two particles can meet). Their fates
+compare the single-particle physics of the two models (flight in the flow, impact, rebound, re-impact)
+with no free-free encounter and no deposit to land on.
 """
 import argparse
 import json
@@ -64,6 +72,31 @@ def table(a, b):
     return {fa: {fb: int(((a == fa) & (b == fb)).sum()) for fb in FATES} for fa in FATES}
 
 
+def isolated_scene(seed, k):
+    """The fibre scene's particles 0..k-1 of ``seed`` (the source's draws), each alone in a 10 um slice."""
+    from agglo.fluid import FLOWS
+    from agglo.scene import Scene
+    from criteria.surrogate import scene_dict
+    d = scene_dict("fibre", seed, k)
+    src = d.pop("sources")[0]
+    lo, hi = np.array(src["region"]["lo"]), np.array(src["region"]["hi"])
+    slab = hi[2] - lo[2]
+    pos, vel, rad = [], [], []
+    flow = Scene(scene_dict("fibre", seed, k), source="<fibre>")
+    for j in range(k):
+        rng = np.random.default_rng([seed, 0, j])
+        r = src["size"]["median"] * float(np.exp(np.log(src["size"]["gsd"]) * rng.standard_normal()))
+        x = lo + rng.uniform(size=3) * (hi - lo)
+        x[2] += j * slab
+        u = np.zeros(3)
+        FLOWS["cylinder"](x, np.asarray(flow.flow_params, float), np.zeros((2, 2, 2, 3)), u)
+        pos.append(x.tolist()), vel.append(u.tolist()), rad.append(r)
+    d["domain"]["hi"][2] = k * slab
+    d["particles"] = [dict(positions=pos, velocity=vel, radius=rad, material="ash")]
+    d["stop"] = {"time": 1.2e-4, "settled": True}
+    return Scene(d, source="<isolated fibre particles>")
+
+
 def main():
     from criteria.surrogate import scene_for
     ap = argparse.ArgumentParser()
@@ -71,12 +104,13 @@ def main():
     ap.add_argument("--seeds", default="1")
     ap.add_argument("--count", type=int, default=120)
     ap.add_argument("--out", default="fates_out")
+    ap.add_argument("--isolated", type=int, default=0, help="K: particles 0..K-1 of the fibre scene, each alone")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
     import tempfile
     out, csv = {}, ["seed,n,radius,dem,criterion"]
     for seed in [int(s) for s in a.seeds.split(",")]:
-        sc = scene_for(a.scene, seed, a.count)
+        sc = isolated_scene(seed, a.isolated) if a.isolated else scene_for(a.scene, seed, a.count)
         with tempfile.TemporaryDirectory() as t1, tempfile.TemporaryDirectory() as t2:
             fd, rd, sd, wd = dem_fates(sc, t1)
             fc, rc, scs, wc = criterion_fates(sc, t2)

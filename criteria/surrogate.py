@@ -8,9 +8,14 @@ each quantity is summarised over the seeds by its mean and standard error::
     mean = (1/n) sum_k q_k,     SE = s / sqrt(n),    s^2 = (1/(n-1)) sum_k (q_k - mean)^2
 
 The two models agree on a quantity when their difference lies within AGREE_SIGMAS combined standard
-errors (the difference of two independent means has the error sqrt(SE_c^2 + SE_d^2))::
+errors (the difference of two independent means has the error sqrt(SE_c^2 + SE_d^2)), or below the
+resolution REL_RESOLUTION of the DEM mean::
 
-    |mean_c - mean_d| <= AGREE_SIGMAS * sqrt(SE_c^2 + SE_d^2)
+    |mean_c - mean_d| <= max(AGREE_SIGMAS * sqrt(SE_c^2 + SE_d^2), REL_RESOLUTION * |mean_d|)
+
+The resolution floor matters only where both ensembles have no spread (a single layer of equal spheres
+on a plate has the same height in every seed): a DEM deposit sits at its JKR equilibrium overlap, of the
+order of 1e-4 .. 1e-3 of a radius, which the criterion model, placing spheres at touch, does not have.
 
 Quantities (agglo.analysis): capture efficiency, deposit height and porosity for the deposition scenes;
 for the coagulation box, at the same physical time, the number of agglomerates (single spheres included)
@@ -33,6 +38,7 @@ import numpy as np
 SCENES = ("fibre", "plate", "coagulation")
 MODELS = ("criterion", "dem")
 AGREE_SIGMAS = 2.0
+REL_RESOLUTION = 1e-3
 QUANTITIES = {"fibre": ("capture_efficiency", "deposit_height_m", "porosity"),
               "plate": ("capture_efficiency", "deposit_height_m", "porosity"),
               "coagulation": ("agglomerates", "mean_agglomerate_size")}
@@ -181,7 +187,7 @@ def summarise(rows):
                 verdict = "not determined: fewer than 2 defined values in a model"
             else:
                 diff, comb = mc - md, math.hypot(sc_, sd)
-                verdict = "agree" if abs(diff) <= AGREE_SIGMAS * comb else "differ"
+                verdict = "agree" if abs(diff) <= max(AGREE_SIGMAS * comb, REL_RESOLUTION * abs(md)) else "differ"
             for m in MODELS:
                 mean, se, n = st[m]
                 out.append(dict(scene=name, quantity=q, model=m, mean=mean, se=se, n=n, wall_time_s=walls[m],
@@ -237,7 +243,8 @@ def markdown(rows, summary, seeds):
              f"`agglo report surrogate`: seeds 1..{seeds} per scene, both models on the same scene and seed; "
              "mean +- standard error over the seeds (`surrogate_runs.csv` holds every run). The models agree on "
              f"a quantity when |criterion - DEM| <= {AGREE_SIGMAS:g} x the combined standard error "
-             "sqrt(SE_c^2 + SE_DEM^2).", ""]
+             f"sqrt(SE_c^2 + SE_DEM^2) (or below {REL_RESOLUTION:g} of the DEM value, the order of a DEM deposit's JKR "
+             "equilibrium overlap, where neither ensemble has a spread).", ""]
     for name in dict.fromkeys(r["scene"] for r in summary):
         cnt = next(r["count"] for r in rows if r["scene"] == name)
         t = [r["time_s"] for r in rows if r["scene"] == name and r["time_s"] is not None]

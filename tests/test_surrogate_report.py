@@ -38,6 +38,13 @@ def test_summary_statistics_and_verdict_on_known_values():
     assert c["combined_se"] == pytest.approx(math.sqrt(1 / 3 + 1 / 4), rel=1e-12) and c["verdict"] == "agree"
     assert next(r for r in S.summarise(rows((4.5, 5.5))) if r["model"] == "dem")["verdict"] == "differ"
     assert next(r for r in s if r["quantity"] == "porosity")["verdict"].startswith("not determined")
+    # no spread in either ensemble: a difference of 1e-4 of the value agrees (the resolution floor), 1e-2 not
+    for dem, verdict in ((1.0001, "agree"), (1.01, "differ")):
+        r = [dict(scene="plate", model=m, seed=k, status="ran", wall_time_s=1.0, capture_efficiency=1.0,
+                  deposit_height_m=1.0 if m == "criterion" else dem, porosity=None)
+             for m in ("criterion", "dem") for k in range(3)]
+        h = next(x for x in S.summarise(r) if x["quantity"] == "deposit_height_m")
+        assert h["se"] == 0.0 and h["verdict"] == verdict
 
 
 def test_coagulation_box_is_seeded_without_overlaps_or_net_momentum():
@@ -87,7 +94,8 @@ def test_tiny_report_numbers_follow_from_its_runs(tmp_path):
             diff = float(c["mean"]) - float(d["mean"])
             comb = math.hypot(float(c["se"]), float(d["se"]))
             assert float(c["difference"]) == pytest.approx(diff, rel=1e-12, abs=1e-300)
-            assert c["verdict"] == ("agree" if abs(diff) <= S.AGREE_SIGMAS * comb else "differ")
+            assert c["verdict"] == ("agree" if abs(diff) <= max(S.AGREE_SIGMAS * comb, S.REL_RESOLUTION *
+                                                                 abs(float(d["mean"]))) else "differ")
     md = (out / "surrogate.md").read_text()
     assert "## fibre" in md and "## coagulation" in md
     # a second report into the folder it wrote (it holds agglo's lock file) is allowed
