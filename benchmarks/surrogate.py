@@ -72,6 +72,18 @@ def table(a, b):
     return {fa: {fb: int(((a == fa) & (b == fb)).sum()) for fb in FATES} for fa in FATES}
 
 
+def scene_for(name, seed, count, rate=None):
+    """The report's scene; with ``rate`` the source injects at that rate and the run lasts 60 us past the
+    last injection (the flight through the domain takes about 50 us at 1 m/s)."""
+    from agglo.scene import Scene
+    from criteria.surrogate import scene_dict
+    d = scene_dict(name, seed, count)
+    if rate:
+        d["sources"][0]["rate"] = rate
+        d["stop"]["time"] = count / rate + 6e-5
+    return Scene(d, source=f"<{name} scene>")
+
+
 def isolated_scene(seed, k):
     """The fibre scene's particles 0..k-1 of ``seed`` (the source's draws), each alone in a 10 um slice."""
     from agglo.fluid import FLOWS
@@ -98,19 +110,20 @@ def isolated_scene(seed, k):
 
 
 def main():
-    from criteria.surrogate import scene_for
     ap = argparse.ArgumentParser()
     ap.add_argument("--scene", default="fibre", choices=("fibre", "plate"))
     ap.add_argument("--seeds", default="1")
     ap.add_argument("--count", type=int, default=120)
     ap.add_argument("--out", default="fates_out")
     ap.add_argument("--isolated", type=int, default=0, help="K: particles 0..K-1 of the fibre scene, each alone")
+    ap.add_argument("--rate", type=float, help="source rate (1/s; the scene's 4e6 by default): at 1.6e4 one "
+                    "particle is in flight at a time (no free-free encounters; deposits are landed on)")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
     import tempfile
     out, csv = {}, ["seed,n,radius,dem,criterion"]
     for seed in [int(s) for s in a.seeds.split(",")]:
-        sc = isolated_scene(seed, a.isolated) if a.isolated else scene_for(a.scene, seed, a.count)
+        sc = isolated_scene(seed, a.isolated) if a.isolated else scene_for(a.scene, seed, a.count, a.rate)
         with tempfile.TemporaryDirectory() as t1, tempfile.TemporaryDirectory() as t2:
             fd, rd, sd, wd = dem_fates(sc, t1)
             fc, rc, scs, wc = criterion_fates(sc, t2)
