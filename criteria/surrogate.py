@@ -256,8 +256,7 @@ def markdown(rows, summary, seeds):
             d = next(r for r in srows if r["quantity"] == q and r["model"] == "dem")
             lines.append(f"| {q} | {_pm(c)} | {_pm(d)} | {_fmt(c['difference'])} | {_fmt(c['combined_se'])} | "
                          f"{c['verdict']} |")
-        wc, wd = srows[0]["wall_time_s"] if srows[0]["model"] == "criterion" else srows[1]["wall_time_s"], \
-            next(r["wall_time_s"] for r in srows if r["model"] == "dem")
+        wc, wd = (next(r["wall_time_s"] for r in srows if r["model"] == m) for m in MODELS)
         lines += ["", f"Wall time per run: criterion {_fmt(wc)} s, full DEM {_fmt(wd)} s"
                   + (f" (ratio {wd / wc:.0f})" if wc and wd else "") + ".", ""]
     return "\n".join(lines) + "\n"
