@@ -308,7 +308,7 @@ def _fill_report(rr):
     rr.add_argument("--quick", action="store_true", help="accuracy: a shorter ladder (for a quick look)")
     rr.add_argument("--seeds", type=count, help="surrogate: seeds per scene and model (default 3; 2 .. 100)")
     rr.add_argument("--scenes", help="surrogate: comma-separated scenes (default fibre,plate,coagulation)")
-    for name, n in (("fibre", 30), ("plate", 20), ("coagulation", 60)):
+    for name, n in (("fibre", 30), ("plate", 20), ("coagulation", 60)):   # criteria.surrogate.DEFAULT_COUNT (tested)
         rr.add_argument(f"--{name}-count", type=count,
                         help=f"surrogate: particles of the {name} scene (default {n}; 2 .. 100000)")
     rr.set_defaults(func=cmd_report)

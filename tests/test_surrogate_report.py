@@ -136,3 +136,14 @@ def test_surrogate_options_belong_to_the_surrogate_report(tmp_path):
                         str(tmp_path / "x")], capture_output=True, text=True)
     assert p.returncode == 2 and "--seeds is an option of agglo report surrogate only" in p.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_the_help_states_the_report_defaults():
+    """agglo report's parser does not load criteria (only the chosen report does): its help repeats the
+    default particle counts of criteria.surrogate, which must be the ones used."""
+    import re
+    p = subprocess.run([sys.executable, "-m", "agglo", "report", "--help"], capture_output=True, text=True)
+    text = " ".join(p.stdout.split())
+    for name, n in S.DEFAULT_COUNT.items():
+        assert re.search(rf"--{name}-count {name.upper()}_COUNT surrogate: particles of the {name} scene \(default {n};",
+                         text), name
