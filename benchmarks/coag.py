@@ -68,6 +68,17 @@ def time_agglo(d, steps, reps=1):
                 bytes_per_listed_pair=per_pair, closure_error=s.energy()["closure_error"])
 
 
+def mpirun_command(n):
+    """``mpirun -np n``, with ``--allow-run-as-root`` only for Open MPI (its ``--version`` names it), which
+    refuses root without it; MPICH's mpirun rejects the flag."""
+    try:
+        banner = subprocess.run(["mpirun", "--version"], capture_output=True, text=True, timeout=60).stdout
+    except (OSError, subprocess.SubprocessError):
+        banner = ""
+    root = ["--allow-run-as-root"] if "Open MPI" in banner or "OpenRTE" in banner else []
+    return ["mpirun"] + root + ["-np", str(n)]
+
+
 def time_lammps(npz, steps, threads):
     lmp = shutil.which("lmp") or shutil.which("lmp_serial")
     if not lmp:
@@ -87,7 +98,7 @@ def time_lammps(npz, steps, threads):
         deck = os.path.join(DATA, "in.coag")
         cmd = [lmp, "-in", deck, "-var", "data", data, "-var", "nsteps", str(steps), "-log", "none"]
         if threads > 1:
-            cmd = ["mpirun", "--allow-run-as-root", "-np", str(threads)] + cmd
+            cmd = mpirun_command(threads) + cmd
         p = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
     m = re.search(r"Loop time of ([0-9.eE+-]+) on", p.stdout)
     c = re.search(r"NCONTACTS_OVERLAP ([0-9.]+)", p.stdout)
