@@ -461,7 +461,9 @@ def export(scene, out, version=None):
                 injected=int(len(r) + sum(len(lst) for lst in ins.values())), has_sources=bool(scene.sources),
                 initial=int(len(r)), insert_steps=sorted(st for st, lst in ins.items() for _ in lst),
                 differences=differ, not_exported=lost)
+    check_own_files(out)                     # before the lock file too: a refusal leaves the folder as it was
     with folder_lock(out):                   # everything above refuses before a file is written
+        check_own_files(out)                 # (again under the lock)
         write_text(os.path.join(out, "scene.data"), "\n".join(data) + "\n")
         write_text(os.path.join(out, "in.agglo"), "\n".join(c) + "\n")
         write_json(os.path.join(out, META), meta)
@@ -473,6 +475,28 @@ def export(scene, out, version=None):
     rep.append(f"run: cd {out} && lmp -in in.agglo   (or mpiexec -n N lmp -in in.agglo); "
                f"then: agglo import lammps {out} --out RUN_DIR")
     return "\n".join(rep)
+
+
+# the first bytes of each file export() writes: a file of that name that does not start so is the user's
+OWN_MARKS = {"in.agglo": "# in.agglo -- written by 'agglo export lammps'", "scene.data": "agglo scene ",
+             META: '{\n  "scene": '}
+
+
+def check_own_files(out):
+    """Refuse (one line, nothing written) if ``out`` holds a file of a name export() writes that it did not
+    write (its first bytes are not export()'s): a user's own in.agglo or data file is never overwritten."""
+    for name, mark in OWN_MARKS.items():
+        path = os.path.join(out, name)
+        if not os.path.lexists(path):
+            continue
+        try:
+            with open(path, "rb") as fh:
+                ours = os.path.isfile(path) and not os.path.islink(path) and fh.read(len(mark)) == mark.encode()
+        except OSError:
+            ours = False
+        if not ours:
+            raise InputError(f"--out {out}: {name} there was not written by agglo export lammps; refusing to "
+                             "overwrite it (choose another folder); nothing written")
 
 
 def _break_gap(scene, rmax):

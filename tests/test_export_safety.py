@@ -185,3 +185,29 @@ def test_existing_case_keeps_what_agglo_did_not_write(tmp_path, capsys):
     assert files["0.001/lagrangian/demCloud/positions"] == before["0.001/lagrangian/demCloud/positions"]
     assert "0/lagrangian/aggloInput/positions" in files and "0.001/lagrangian/aggloCloud/positions" in files
     assert b"Cloud<injectedParticle>" in files["0/lagrangian/aggloInput/positions"]
+
+
+PLATE = os.path.join(os.path.dirname(__file__), os.pardir, "examples", "plate_deposition.toml")
+
+
+@pytest.mark.parametrize("name", ["in.agglo", "scene.data", "agglo_export.json"])
+def test_lammps_export_never_overwrites_a_users_file(tmp_path, capsys, name):
+    """agglo export lammps into a folder holding the user's own in.agglo (or data / json file of a name it
+    writes): one line, exit 2, the folder untouched; its own earlier export is rewritten."""
+    out = tmp_path / "deck"
+    out.mkdir()
+    (out / name).write_text("# my own deck\n")
+    (out / "notes.txt").write_text("mine")
+    before = _tree(out)
+    argv = ["export", "lammps", PLATE, "--out", out, "--lammps-version", "2025"]
+    _refused(argv, capsys, rf"{re.escape(name)} there was not written by agglo export lammps")
+    assert _tree(out) == before
+    (out / name).unlink()
+    assert main([str(a) for a in argv]) == 0            # the user's other files are left as they are
+    assert main([str(a) for a in argv]) == 0            # and its own files are its to rewrite
+    files = _tree(out)
+    assert files["notes.txt"] == b"mine" and files["in.agglo"].startswith(b"# in.agglo -- written by")
+    os.chmod(out / "in.agglo", 0o644)
+    (out / "in.agglo").unlink()
+    (out / "in.agglo").mkdir()
+    _refused(argv, capsys, r"in.agglo there was not written")
