@@ -30,7 +30,8 @@ Damping (agglo: ``eta_N = alpha(e0) sqrt(m k_N)``, ``k_N = 4/3 E* a``, Tsuji et 
 - damping "none": ``jkr E 0 nu gamma damping viscoelastic`` (eta = 0) in both generations (2021 refuses
   ``damping viscoelastic 0.0``: the coefficient belongs to ``jkr``); sliding "none": a zero
   ``linear_history`` spring.
-- walls: ``fix wall/gran/region`` with the wall material's coefficients. LAMMPS 2021's JKR wall returns NaN
+- walls: ``fix wall/gran`` (planes along x, y, z) or ``fix wall/gran/region`` (tilted planes, cylinders; in
+  2025 it loses JKR's hysteresis, see :func:`wall_lines`) with the wall material's coefficients. LAMMPS 2021's JKR wall returns NaN
   at the first touch (one sphere at 1 m/s on a plane), so adhesive walls are refused for 2021.
 The tangential and rolling dampers of LAMMPS are x_gamma times the normal one, as agglo's eta_T = eta_N.
 
@@ -111,29 +112,29 @@ def alpha_inverse(target):
     return 0.5 * (lo + hi)
 
 
-def _pair(m, rbar, wall=False):
-    """Effective pair values of two spheres of radius rbar, or (wall) of one and a wall, both of m."""
-    from agglo.materials import effective_pair
-    vals = [m.E, m.nu, m.rho, m.gamma, m.e0, m.mu, m.xi_crit]
-    return effective_pair(rbar, *vals, math.inf if wall else rbar, *vals)
-
-
-def wall_material(particle, wall, rbar):
-    """The material whose like-with-like mixing (as LAMMPS's fix wall/gran applies its one set of
-    coefficients to both bodies) gives agglo's particle-wall pair: E = 2 (1 - nu^2) E*, nu of the particle,
-    gamma, e0, mu, xi_crit the pair's (geometric means). G* then follows LAMMPS's rule (stated)."""
+def pair_values(mi, ri, mj, rj):
+    """agglo's effective pair values (R*, m*, E*, G*, gamma, e0, mu, xi_crit; agglo.materials.effective_pair) of
+    a sphere of radius ri of material mi and one of radius rj (math.inf: a wall) of mj."""
     from agglo.materials import effective_pair
     v = lambda m: [m.E, m.nu, m.rho, m.gamma, m.e0, m.mu, m.xi_crit]
-    _, _, E, _, gam, e0, mu, xi = effective_pair(rbar, *v(particle), math.inf, *v(wall))
-    return particle.with_(E=2 * (1 - particle.nu ** 2) * E, gamma=gam, e0=e0, mu=mu, xi_crit=xi)
+    return effective_pair(ri, *v(mi), rj, *v(mj))
 
 
-def _rolling_constants(m, rbar, wall=False):
-    """(k_R/R* [N/m], gamma_R [N s/m], xi_crit/R*) at a = a0 for a pair of equal spheres of radius rbar
-    (or a sphere and a wall)."""
+def pair_material(mi, mj):
+    """The material whose like-with-like mixing gives agglo's pair of mi and mj: E = 2 (1 - nu_i^2) E*, nu of mi,
+    gamma, e0, mu, xi_crit the pair's (geometric means). Written as explicit ``pair_coeff i j`` (LAMMPS 2021's
+    own mixing of unlike JKR types puts G* into the Poisson slot and the run blows up: a 1 um sphere at 0.2 m/s
+    onto a 1 mm one left at 1700 m/s) and as a wall's one coefficient set (fix wall/gran applies it to both
+    bodies). G* then follows LAMMPS's rule from E and nu_i (stated)."""
+    _, _, E, _, gam, e0, mu, xi = pair_values(mi, 1.0, mj, 1.0)
+    return mi.with_(E=2 * (1 - mi.nu ** 2) * E, gamma=gam, e0=e0, mu=mu, xi_crit=xi)
+
+
+def _rolling_constants(pair):
+    """(k_R/R* [N/m], gamma_R [N s/m], xi_crit/R*) at a = a0 for the pair values ``pair`` (pair_values)."""
     from agglo.contact.damping import alpha_of_e
     from agglo.contact.params import jkr_scales
-    R, meff, E, _, gam, e0, _, xi = _pair(m, rbar, wall)
+    R, meff, E, _, gam, e0, _, xi = pair
     FC, a0, _ = jkr_scales(R, E, gam)
     kN = 4.0 / 3.0 * E * a0             # agglo's rolling damper is eta_N = alpha sqrt(m* k_N), here at a0
     return 4.0 * FC / R, alpha_of_e(e0) * math.sqrt(meff * kN), xi / R
@@ -168,7 +169,7 @@ def impact_speed(scene):
     return max(V)
 
 
-def _damping(m, scene, rbar, gen, V, wall=False):
+def _damping(m, scene, pair, gen, V):
     """(second jkr coefficient, damping phrase) for one material; refuses what LAMMPS cannot take."""
     from agglo.contact.damping import effective_alpha
     if scene.sel["damping"] == "none" or m.e0 >= 1.0:
@@ -181,20 +182,22 @@ def _damping(m, scene, rbar, gen, V, wall=False):
                              f"{alpha:.4g} exceeds alpha(0) = 1.2728, which LAMMPS's tsuji law cannot reach; "
                              "use damping_mass = \"effective\" or a larger e0")
         return e, "damping tsuji"
-    R, meff, E, _, gam, _, _, _ = _pair(m, rbar, wall)
+    R, meff, E, _, gam, _, _, _ = pair
     a = reference_radius(R, meff, E, gam, V)
     return alpha * math.sqrt(4.0 / 3.0 * E / (meff * a)), "damping viscoelastic"
 
 
-def _model(m, scene, rbar, gen, V, wall=False):
-    x, damp = _damping(m, scene, rbar, gen, V, wall)
+def _model(m, scene, pair, gen, V):
+    """The granular model phrase of material m (pair_material for unlike bodies) whose damping and rolling
+    constants are set for the pair values ``pair`` (pair_values) at impact speed V."""
+    x, damp = _damping(m, scene, pair, gen, V)
     sel = scene.sel
     # sliding "none": a zero linear_history spring (linear_nohistory with rolling and twisting off leaves
     # LAMMPS 2021 with no history and it stops with "Neighbor history overflow")
     tang = f"tangential mindlin NULL 1.0 {m.mu:.17g}" if sel["sliding"] != "none" else \
         "tangential linear_history 0.0 0.0 0.0"
     if sel["rolling"] != "none":
-        kr, gr, mr = _rolling_constants(m, rbar, wall)
+        kr, gr, mr = _rolling_constants(pair)
         roll = f"rolling sds {kr:.17g} {gr:.17g} {mr:.17g}"
     else:
         roll = "rolling none"
@@ -202,16 +205,28 @@ def _model(m, scene, rbar, gen, V, wall=False):
     return f"jkr {m.E:.17g} {x:.17g} {m.nu:.17g} {m.gamma:.17g} {damp} {tang} {roll} {twist}"
 
 
-def _region(k, w):
-    """A wall row (agglo.walls layout: kind, point, normal/axis, radius) as a LAMMPS region."""
+def wall_lines(k, w, model):
+    """A wall row (agglo.walls layout: kind, point, normal/axis, radius) as LAMMPS commands with the wall's
+    contact ``model``. A plane along x, y or z is ``fix wall/gran ... {x,y,z}plane`` (particles on the normal's
+    side): LAMMPS 2025's ``fix wall/gran/region`` loses JKR's hysteresis (it lets go of the sphere where the
+    surfaces part, not at the pull-off distance: with damping off a 1 um sphere leaves the plate's steel
+    at 0.3 m/s with e_n 1.000, against 0.959 from fix wall/gran and from agglo at the same break point;
+    benchmarks/lammps_wall_impacts.py), so only the other walls (tilted planes, cylinders, which fix wall/gran
+    cannot place) use a region. Returns (lines, True if a region wall)."""
     kind, p, n, R = int(w[0]), w[1:4], w[4:7], w[7]
-    if kind == 0:
-        return f"region wall{k} plane {p[0]:.17g} {p[1]:.17g} {p[2]:.17g} {n[0]:.17g} {n[1]:.17g} {n[2]:.17g}"
     ax = int(np.argmax(np.abs(n)))
-    if abs(abs(n[ax]) - 1) > 1e-12:
-        raise InputError(f"walls: cylinder axis {n.tolist()} is not along x, y or z; LAMMPS regions need that")
-    c = [p[i] for i in range(3) if i != ax]
-    return f"region wall{k} cylinder {'xyz'[ax]} {c[0]:.17g} {c[1]:.17g} {R:.17g} INF INF side out"
+    along = abs(abs(n[ax]) - 1) <= 1e-12
+    if kind == 0 and along:
+        lo, hi = (f"{p[ax]:.17g}", "NULL") if n[ax] > 0 else ("NULL", f"{p[ax]:.17g}")
+        return [f"fix             wall{k} all wall/gran granular {model} {'xyz'[ax]}plane {lo} {hi}"], False
+    if kind == 0:
+        reg = f"region wall{k} plane {p[0]:.17g} {p[1]:.17g} {p[2]:.17g} {n[0]:.17g} {n[1]:.17g} {n[2]:.17g}"
+    else:
+        if not along:
+            raise InputError(f"walls: cylinder axis {n.tolist()} is not along x, y or z; LAMMPS regions need that")
+        c = [p[i] for i in range(3) if i != ax]
+        reg = f"region wall{k} cylinder {'xyz'[ax]} {c[0]:.17g} {c[1]:.17g} {R:.17g} INF INF side out"
+    return [reg, f"fix             wall{k} all wall/gran/region granular {model} region wall{k}"], True
 
 
 def flow_expressions(flow, fp):
@@ -342,13 +357,18 @@ def export(scene, out, version=None):
     # at a0 52, agglo 59)
     U = impact_speed(scene)
     V = 2 * U
-    models = [_model(m, scene, rbars[t], version, V) for t, m in enumerate(scene.materials)]
+    mats = scene.materials
+    models = {(i, j): _model(mats[i] if i == j else pair_material(mats[i], mats[j]), scene,
+                             pair_values(mats[i], rbars[i], mats[j], rbars[j]), version, V)
+              for i in range(nt) for j in range(i, nt)}
     # the particles' most common material meets the walls
     counts = np.bincount(np.concatenate([typ - 1, [d[3] for lst in ins.values() for d in lst]]).astype(int),
                          minlength=nt)
-    pmat = scene.materials[int(np.argmax(counts))]
-    wall_models = [_model(wall_material(pmat, scene.materials[scene.wall_mats[k]], float(all_r.mean())), scene,
-                          float(all_r.mean()), version, 0.0, wall=True) for k in range(len(scene.walls))]
+    pmat = mats[int(np.argmax(counts))]
+    rmean = float(all_r.mean())
+    wall_models = [_model(pair_material(pmat, mats[scene.wall_mats[k]]), scene,
+                          pair_values(pmat, rmean, mats[scene.wall_mats[k]], math.inf), version, 0.0)
+                   for k in range(len(scene.walls))]
 
     lost, differ = [], []
     if version == "2025" and scene.sel["damping"] != "none":
@@ -363,18 +383,27 @@ def export(scene, out, version=None):
         differ.append("damping mass \"particle\": folded into X (sqrt 2)")
     if scene.break_at == "overlap":
         differ.append("break point: LAMMPS breaks at the force minimum (delta = -0.4807 delta_C); this scene "
-                      "breaks at -delta_C (set [models] break_at = \"pulloff_force\" to match)")
+                      "breaks at -delta_C, so LAMMPS's spheres let go sooner and stick less (head-on V_CN of 1 um "
+                      "on steel: 0.246 m/s against 0.298; set [models] break_at = \"pulloff_force\" to match)")
     if scene.sel["rolling"] != "none":
         differ.append("rolling stiffness: LAMMPS takes one constant per type, written at a = a0 for the "
                       "material's mean radius; agglo uses k_R = 4 F_C (a/a0)^1.5 per contact")
     differ.append("torque arm: LAMMPS R_i - delta/2, agglo the distance to the contact plane (the same for "
                   "equal spheres)")
     if nt > 1:
-        differ.append("unlike materials: LAMMPS mixes the i-i coefficients with its own rules")
+        differ.append("unlike materials: explicit pair_coeff i j with agglo's E*, gamma, e0, mu, xi_crit (G* from "
+                      "LAMMPS's rule); damping and rolling constants for the two materials' mean radii")
     if len(scene.walls):
         differ.append("walls: LAMMPS applies one coefficient set to both bodies; it is written so E*, gamma, e0, "
                       "mu and xi_crit equal agglo's particle-wall pair for the particles' most common material "
                       "(G* follows LAMMPS's rule; other materials meet the wall with these values)")
+    region_walls = [k for k, w in enumerate(np.asarray(scene.walls, float).reshape(-1, 8))
+                    if wall_lines(k, w, "")[1] and scene.materials[scene.wall_mats[k]].gamma > 0]
+    if version == "2025" and region_walls:
+        differ.append(f"wall(s) {region_walls} (tilted plane or cylinder) need fix wall/gran/region, which in LAMMPS "
+                      "2025 loses JKR's hysteresis (the sphere is let go where the surfaces part, not at the pull-off "
+                      "distance; undamped 1 um on steel at 0.3 m/s: e_n 1.000 against agglo's 0.959): fewer "
+                      "spheres stick to them than in agglo (no valid mapping; axis-aligned planes use fix wall/gran)")
     if scene.flow is not None:
         differ.append("drag: evaluated with LAMMPS's half-step velocity each step (explicit)")
     if scene.brownian:
@@ -420,9 +449,10 @@ def export(scene, out, version=None):
           "comm_modify     vel yes",
           "read_data       scene.data", "",
           "pair_style      granular"]
-    for t, mdl in enumerate(models):
-        c.append(f"pair_coeff      {t + 1} {t + 1} {mdl}")
-    c.append(f"pair_coeff      {nt + 1} {nt + 1} {models[0]}   # type {nt + 1}: a source particle for one command")
+    for (i, j), mdl in models.items():
+        c.append(f"pair_coeff      {i + 1} {j + 1} {mdl}" + ("   # agglo's mixing (pair_material)" if i != j else ""))
+    # type nt + 1: a source particle for one command (it takes its material's type before the next step)
+    c += [f"pair_coeff      {i + 1} {nt + 1} {models[0, 0]}" for i in range(nt + 1)]
     c += ["",
           "# Neighbours (MPI-safe for bonded JKR pairs): LAMMPS lists a pair while its gap < SKIN and rebuilds",
           "# as soon as any atom moved SKIN/2 (every 1 delay 0 check yes). A pair bonded at a rebuild has a gap",
@@ -431,8 +461,7 @@ def export(scene, out, version=None):
           "# history, on the rank that owns it and as a ghost on its neighbours, through every rebuild.",
           f"neighbor        {skin:.17g} bin", f"neigh_modify    delay 0 every 1 check yes one 2000 page 100000 binsize {binsize:.6g}", ""]
     for k, w in enumerate(np.asarray(scene.walls, float).reshape(-1, 8)):
-        c.append(_region(k, w))
-        c.append(f"fix             wall{k} all wall/gran/region granular {wall_models[k]} region wall{k}")
+        c += wall_lines(k, w, wall_models[k])[0]
     if scene.gravity is not None:
         g = np.asarray(scene.gravity, float)
         gm = float(np.linalg.norm(g))

@@ -19,6 +19,7 @@ from agglo.cli import main
 
 COAG2K = os.path.join(os.path.dirname(__file__), "data", "scene_coag2k.npz")   # shared/bench's COAG2K
 GENS = ("2021", "2025")
+DUMP = "dump.agglo"
 
 
 def _find(gen):
@@ -428,37 +429,103 @@ def test_brownian_equipartition_in_lammps(gen, ranks, tmp_path, capsys):
     assert ratio == pytest.approx(1.0, abs=0.06)
 
 
-def test_wall_damping_mapping_restitution(tmp_path, capsys):
-    """A 1 um sphere onto the plate scene's steel wall (its own material, break at the force minimum): e_n of
-    agglo's pair engine against LAMMPS 2025 (the wall's one coefficient set written as agglo's particle-wall
-    pair, damping matched at a0, the sticking regime): equal near the sticking speed, lower above (more
-    damping at the larger contact radius), never higher."""
-    import agglo
+STEEL = dict(E=2e11, nu=0.29, rho=7800.0, gamma=0.03)
+
+
+def _one_impact(tmp_path, name, v, theta, gen, damping=True, wall="plane", rolling=True):
+    """(e_n, e_t, stuck) of a 1 um sphere (default material) onto the plate scene's steel, exported for gen and run
+    by LAMMPS: wall = "plane" (the exported fix wall/gran), "region" (the deck edited to fix wall/gran/region) or
+    "sphere" (a free steel sphere of radius 1 mm, effective radius 0.1 % from the wall's, LAMMPS's own mixing;
+    the only adhesive wall LAMMPS 2021 can run)."""
     from agglo.scene import Scene
     from coupling.lammps import export
     from coupling.lammps_import import read_dump
-    need("2025")
-    steel = dict(E=2e11, nu=0.29, rho=7800.0, gamma=0.03)
+    th = math.radians(theta)
+    vel = [v * math.sin(th), -v * math.cos(th), 0.0]
+    mats = [{"name": "p"}, dict(STEEL, name="steel")]
+    models = {"break_at": "pulloff_force", "damping": "viscous" if damping else "none"}
+    if not rolling:
+        models.update(rolling="none", twisting="none")
+    if wall == "sphere":
+        big = 1e-3
+        d = {"domain": {"lo": [-2 * big, -2.2 * big, -2 * big], "hi": [2 * big, 2e-5, 2 * big], "outflow": False},
+             "particles": [{"positions": [[0, 1.002e-6, 0]], "radius": 1e-6, "velocity": vel, "material": "p"},
+                           {"positions": [[0, -big, 0]], "radius": big, "material": "steel"}]}
+    else:
+        d = {"domain": {"lo": [-2e-5, -1e-6, -2e-5], "hi": [2e-5, 2e-5, 2e-5], "periodic": [True, False, True],
+                        "outflow": False},
+             "walls": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0], "material": "steel"}],
+             "particles": [{"positions": [[0, 1.002e-6, 0]], "radius": 1e-6, "velocity": vel, "material": "p"}]}
+    sc = Scene(dict(d, scene={"name": "w", "dt": 2e-11}, materials=mats, models=models, output={"every": 30000},
+                    stop={"steps": 30000}), source=str(tmp_path / "w.toml"))
+    out = str(tmp_path / name)
+    export(sc, out, version=gen)
+    if wall == "region":
+        deck = open(os.path.join(out, "in.agglo")).read()
+        deck = re.sub(r"(?m)^(fix\s+wall0 all wall/gran) (granular .*) yplane 0 NULL$",
+                      r"region wall0 plane 0 0 0 0 1 0\n\1/region \2 region wall0", deck)
+        assert "wall/gran/region" in deck
+        open(os.path.join(out, "in.agglo"), "w").write(deck)
+    run_deck(out, gen)
+    fr = read_dump(os.path.join(out, DUMP))[-1][1]
+    k = int(np.argmin(fr["radius"]))
+    en = fr["vy"][k] / (v * math.cos(th))
+    et = fr["vx"][k] / (v * math.sin(th)) if theta else None
+    return en, et, bool(en < 1e-3)
+
+
+def _agglo_impact(v, theta, damping=True, rolling=True):
+    import agglo
+    r = agglo.collide(r1=1e-6, r2="wall", wall_material=agglo.Material(**STEEL), v=v, theta=theta,
+                      break_at="pulloff_force", damping=damping, rolling=rolling, twisting=rolling)
+    return r.e_n, r.e_t, r.outcome != "rebound"
+
+
+
+def test_wall_impacts_exact_on_2021(tmp_path, capsys):
+    """The wall model where an exact mapping exists: LAMMPS 2021 (tsuji = agglo's damping law, break at the force
+    minimum = agglo's break_at "pulloff_force") with the wall as a 1 mm steel sphere. A 1 um sphere of the plate
+    scene head-on and at 45 degrees, both sides of V_CN (0.246 m/s): the same outcome, e_n within 0.01 and e_t
+    within 0.02. Rolling and twisting off in both: LAMMPS mixes the sphere's rolling coefficients (written for
+    its own 1 mm radius) geometrically, 550 times agglo's wall damper, which makes the run unstable."""
+    need("2021")
     rows = []
-    for v in (0.5, 1.0, 2.0, 4.0):
-        e_ag = agglo.collide(r1=1e-6, r2="wall", wall_material=agglo.Material(**steel), v=v, theta=0,
-                             break_at="pulloff_force").e_n
-        sc = Scene({"scene": {"name": "w", "dt": 2e-11},
-                    "domain": {"lo": [-5e-6, -1e-6, -5e-6], "hi": [5e-6, 2e-5, 5e-6], "periodic": [True, False, True],
-                               "outflow": False},
-                    "materials": [{"name": "p"}, dict(steel, name="steel")], "models": {"break_at": "pulloff_force"},
-                    "walls": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0], "material": "steel"}],
-                    "particles": [{"positions": [[0, 1.002e-6, 0]], "radius": 1e-6, "velocity": [0, -v, 0],
-                                   "material": "p"}],
-                    "output": {"every": 20000}, "stop": {"steps": 20000}}, source=str(tmp_path / "w.toml"))
-        out = str(tmp_path / f"w{v}")
-        export(sc, out, version="2025")
-        run_deck(out, "2025")
-        e_l = float(read_dump(os.path.join(out, "dump.agglo"))[-1][1]["vy"][0]) / v
-        rows.append((v, e_ag, e_l))
+    for v, th in ((0.2, 0), (0.3, 0), (1.0, 0), (0.3, 45), (1.0, 45)):
+        a = _agglo_impact(v, th, rolling=False)
+        b = _one_impact(tmp_path, f"s{v}_{th}", v, th, "2021", wall="sphere", rolling=False)
+        rows.append((v, th, a, b))
     with capsys.disabled():
-        print("\n  wall e_n (1 um on steel):  " + "; ".join(f"{v} m/s: agglo {a:.4f} LAMMPS 2025 {b:.4f}"
-                                                        for v, a, b in rows))
-    assert abs(rows[0][1] - rows[0][2]) < 0.03                   # 0.5 m/s
-    for v, a, b in rows:
-        assert -0.15 < b - a < 0.03
+        print("\n  1 um on steel, agglo (break at F_min) vs LAMMPS 2021 (wall as a 1 mm sphere): " + "; ".join(
+            f"{v} m/s {th} deg e_n {a[0]:.4f}/{b[0]:.4f} e_t {a[1] if a[1] is None else round(a[1], 4)}/"
+            f"{b[1] if b[1] is None else round(b[1], 4)}" for v, th, a, b in rows))
+    for v, th, a, b in rows:
+        assert a[2] == b[2], (v, th, a, b)
+        assert abs(a[0] - b[0]) < 0.01, (v, th, a, b)
+        if th and not a[2]:
+            assert abs(a[1] - b[1]) < 0.02, (v, th, a, b)
+
+
+def test_wall_impacts_2025(tmp_path, capsys):
+    """LAMMPS 2025's exported wall (fix wall/gran yplane) against agglo (break at the force minimum): undamped, the
+    JKR hysteresis alone, e_n within 0.005 (measured 0.9585 against 0.9590 at 0.3 m/s); damped (viscoelastic matched
+    at a0): within 0.03 near the sticking speed, lower above (measured 0.300/0.313 at 0.3 m/s, 0.564/0.607 at 1 m/s),
+    the same outcome at 45 degrees. And why the exporter avoids fix wall/gran/region: there the undamped sphere
+    leaves with all its energy (e_n 1.000; LAMMPS 2025 lets go where the surfaces part)."""
+    need("2025")
+    rows = []
+    for v, th, damp in ((0.3, 0, False), (1.0, 0, False), (0.3, 0, True), (0.5, 0, True), (1.0, 0, True),
+                        (0.3, 45, True), (1.0, 45, True)):
+        rows.append((v, th, damp, _agglo_impact(v, th, damp), _one_impact(tmp_path, f"p{v}{th}{damp}", v, th, "2025",
+                                                                            damping=damp)))
+    reg = _one_impact(tmp_path, "region", 0.3, 0, "2025", damping=False, wall="region")
+    with capsys.disabled():
+        print("\n  1 um on steel, agglo vs LAMMPS 2025 fix wall/gran: " + "; ".join(
+            f"{v} m/s {th} deg{'' if d else ' undamped'} e_n {a[0]:.4f}/{b[0]:.4f}" for v, th, d, a, b in rows)
+            + f"; fix wall/gran/region undamped 0.3 m/s e_n {reg[0]:.4f}")
+    for v, th, damp, a, b in rows:
+        assert a[2] == b[2], (v, th, a, b)
+        if not damp:
+            assert abs(a[0] - b[0]) < 0.005, (v, a, b)
+        elif not a[2]:
+            assert -0.06 < b[0] - a[0] < (0.03 if v <= 0.5 else 0.0), (v, th, a, b)
+    assert reg[0] > 0.99 > rows[0][3][0] + 0.02
