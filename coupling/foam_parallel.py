@@ -44,30 +44,47 @@ def cell_owner(case):
     return owner
 
 
-def write_injection_decomposed(case, cloud, x, d, U, time=0.0):
-    """Each processor's share of the particles as ``injectedParticleInjection`` input cloud ``cloud``.
-    Returns the particle count per rank. Points outside the mesh are refused (naming the first)."""
+def plan_injection_decomposed(case, cloud, x):
+    """Every check of :func:`write_injection_decomposed`, nothing written: the rank owning each point (points
+    outside the mesh are refused, naming the first), and whether each processor's cloud of that name is
+    decomposePar's copy of agglo's whole-case cloud (replaced) or absent; a processor cloud of the user's is
+    refused."""
     from .foamfile import time_name
-    from .openfoam import check_case, check_inside, check_replaceable, mesh_cells, write_injection
+    from .openfoam import check_case, check_inside, check_replaceable, mesh_cells
     x = np.asarray(x, float).reshape(-1, 3)
     check_case(case)
     check_inside(case, x)
     rank = cell_owner(case)[mesh_cells(case, x)]
     dirs = processors(case)
-    d, U = np.asarray(d, float).reshape(len(x)), np.asarray(U, float).reshape(len(x), 3)
-    t = time_name(time)
+    t = time_name(0.0)
     whole = os.path.join(case, t, "lagrangian", cloud)
     if os.path.isdir(whole):
         # the whole case's cloud must be agglo's; decomposePar's copies of it in the processor folders
         # (OpenFOAM-written 'coordinates', no positions) are then ours to replace
         check_replaceable(case, t, cloud, "injectedParticle", "cloud")
-    copies = [os.path.join(p, t, "lagrangian", cloud) for p in dirs]
+    copies = [os.path.isdir(whole) and os.path.isdir(os.path.join(p, t, "lagrangian", cloud)) for p in dirs]
     for p, copy in zip(dirs, copies):
-        if not (os.path.isdir(whole) and os.path.isdir(copy)):
+        if not copy:
             check_replaceable(p, t, cloud, "injectedParticle", "cloud")   # a processor cloud of the user's
+    return rank, dirs, copies
+
+
+def write_injection_decomposed(case, cloud, x, d, U):
+    """Each processor's share of the particles as ``injectedParticleInjection`` input cloud ``cloud`` at time 0
+    (checked first by :func:`plan_injection_decomposed`). Returns the particle count per rank."""
+    from .openfoam import write_injection
+    x = np.asarray(x, float).reshape(-1, 3)
+    rank, dirs, copies = plan_injection_decomposed(case, cloud, x)
+    d, U = np.asarray(d, float).reshape(len(x)), np.asarray(U, float).reshape(len(x), 3)
     for k, (p, copy) in enumerate(zip(dirs, copies)):
-        if os.path.isdir(whole) and os.path.isdir(copy):
-            shutil.rmtree(copy)
+        if copy:
+            shutil.rmtree(os.path.join(p, "0", "lagrangian", cloud))
         m = rank == k
-        write_injection(p, cloud, x[m], d[m], U[m], time=time, check_mesh=False)
+        write_injection(p, cloud, x[m], d[m], U[m], check_mesh=False)
     return np.bincount(rank, minlength=len(dirs))
+
+
+def is_decomposed(case):
+    """True if ``case`` holds processor folders (decomposePar ran)."""
+    return any(re.fullmatch(r"processor\d+", os.path.basename(d)) and os.path.isdir(d)
+               for d in glob.glob(os.path.join(glob.escape(case), "processor*")))

@@ -447,6 +447,8 @@ def export_run(run_dir, case, cloud, view=False, injection=None):
     if injection is not None:
         check_injection(case, injection, cloud)
     frames = read_run(run_dir)
+    from .foam_parallel import is_decomposed, plan_injection_decomposed, write_injection_decomposed
+    decomposed = not view and os.path.isdir(case) and is_decomposed(case)
     if view:
         times = write_view_case(case, cloud, frames, injection=injection)
     else:
@@ -455,14 +457,24 @@ def export_run(run_dir, case, cloud, view=False, injection=None):
         if injection is not None:        # everything checked before the first file
             check_case(case)
             check_inside(case, np.asarray(last["x"], float))
+            if decomposed:
+                plan_injection_decomposed(case, injection, last["x"])
         times = write_cloud(case, cloud, frames)
     msg = [f"wrote cloud '{cloud}' ({len(frames[-1]['r'])} particles in the last of {len(times)} time folders "
-           f"{times[0]} .. {times[-1]}) into {'view-only case ' if view else ''}{case}"]
+           f"{times[0]} .. {times[-1]}) into {'view-only case ' if view else ''}{case}"
+           + (" (the whole case: open it in ParaView as the reconstructed case)" if decomposed else "")]
     if injection:
         if not view:
             last = frames[-1]
             with folder_lock(case):      # (the mesh was checked above)
                 write_injection(case, injection, last["x"], 2 * np.asarray(last["r"]), last["v"], check_mesh=False)
+                if decomposed:           # decomposePar carries no injection fields: each processor's share
+                    per = write_injection_decomposed(case, injection, last["x"], 2 * np.asarray(last["r"]),
+                                                     last["v"])
+                    msg.append(f"decomposed case: wrote each processor's share of '{injection}' into "
+                               f"processor0 .. processor{len(per) - 1} ({', '.join(map(str, per.tolist()))} "
+                               "particles); run mpirun -np N SOLVER -parallel (if you decompose again, re-run "
+                               "this export: decomposePar drops the injection fields)")
         msg.append(f"wrote injectedParticleInjection input '{injection}' at time 0; add to "
                    f"subModels/injectionModels:\n{injection_dict(injection)}")
     if view:
