@@ -50,10 +50,13 @@ Scene physics in LAMMPS commands (no Python in the loop):
   variance as agglo's; another random stream, and per-rank streams, so runs agree in distribution only).
   ``fix langevin`` is not used: its damping would act on top of the drag and it has no per-atom size
   dependence of the friction;
-- sources: the same draws as agglo's run loop (particle k of source s from a generator seeded by
-  (seed, s, k): size, position in the region, velocity = the flow's there) inserted with
-  ``create_atoms single`` at the same check steps (agglo.run.CHECK); agglo redraws a position that
-  overlaps a live particle, the deck places the first draw (stated);
+- sources: agglo's sizes (particle k of source s from a generator seeded by (seed, s, k)) at agglo's check
+  steps (agglo.run.CHECK), placed by ``create_atoms random 1 SEED REGION overlap D maxtry 50``: LAMMPS's
+  own uniform draw in the source region, redrawn up to 50 times while a centre lies within D = r + r_max
+  (agglo redraws up to 50 times while the spheres overlap; placing agglo's first draw unchecked put
+  spheres into each other in the plate scene, and the JKR repulsion shot them out at up to 11 m/s);
+  velocity the flow's at the drawn point (``velocity set v_ux v_uy v_uz``) or the source's; positions
+  agree in distribution, not one by one (stated);
 - outflow: ``boundary f`` on non-periodic axes drops leaving atoms (``thermo_modify lost ignore`` after the
   last ``thermo_style``, which would reset it); ``outflow = false``: ``boundary m`` (the box follows them);
 - stop: ``stop.time``/``stop.steps`` set the step count. ``stop.settled``/``stop.injected`` (no particle
@@ -273,7 +276,7 @@ def source_draw(scene, s, k):
 
 
 def _insertions(scene, dt, steps):
-    """{step: [(x, v, r, mat)]}: particle k of source s enters at the first check step (agglo.run.CHECK)
+    """{step: [(x, v, r, mat, s, k)]}: particle k of source s enters at the first check step (agglo.run.CHECK)
     at or after start + k/rate, as in agglo's run loop."""
     from agglo.run import CHECK
     out = {}
@@ -282,7 +285,7 @@ def _insertions(scene, dt, steps):
             t = src["start"] + k / src["rate"]
             st = 0 if t <= 1e-15 else int(math.ceil((t - 1e-15) / dt / CHECK)) * CHECK
             if st <= steps:
-                out.setdefault(st, []).append(source_draw(scene, s, k))
+                out.setdefault(st, []).append(source_draw(scene, s, k) + (s, k))
     return out
 
 
@@ -409,8 +412,10 @@ def export(scene, out, version=None):
     if scene.brownian:
         differ.append("Brownian force: LAMMPS's random streams (per rank): the same variance, other deviates")
     if scene.sources:
-        differ.append(f"{len(scene.sources)} source(s): the same sizes, times and first-draw positions as "
-                      "agglo; agglo redraws a position that overlaps a live particle, LAMMPS does not")
+        differ.append(f"{len(scene.sources)} source(s): agglo's sizes and entry steps; positions are LAMMPS's own "
+                      "uniform draws in the region (create_atoms random, redrawn while within r + r_max of a centre, "
+                      "50 tries; agglo redraws overlapping spheres, 50 tries): the same distribution, other points; "
+                      "a particle that finds no room is dropped by LAMMPS, delayed to the next check by agglo")
     if scene.outflow and not scene.periodic.all():
         differ.append("outflow: LAMMPS drops a leaving atom at its next neighbour rebuild, agglo at the next "
                       "check (every 200 steps)")
@@ -539,18 +544,30 @@ def _break_gap(scene, rmax):
 
 
 def _run_lines(scene, ins, steps, every, nt):
-    """The run: one ``run`` when nothing is inserted, else runs between the insertion steps."""
+    """The run: one ``run`` when nothing is inserted, else runs between the insertion steps; each source
+    particle placed by ``create_atoms random`` in its source's region (no centre within r + r_max)."""
+    rmax = max([d[2] for lst in ins.values() for d in lst] +
+               [float(p["r"].max()) for p in scene.particles if len(p["r"])])
     c, done = [], 0
+    for s, src in enumerate(scene.sources):
+        lo, hi = src["lo"], src["hi"]
+        c.append(f"region          src{s} block {lo[0]:.17g} {hi[0]:.17g} {lo[1]:.17g} {hi[1]:.17g} "
+                 f"{lo[2]:.17g} {hi[2]:.17g} units box")
     for st in sorted(ins):
         if st > done:
             c.append(f"run             {st - done}")
             done = st
-        for x, u, r, mat in ins[st]:
-            c += [f"create_atoms    {nt + 1} single {x[0]:.17g} {x[1]:.17g} {x[2]:.17g} units box",
+        for x, u, r, mat, s, k in ins[st]:
+            seed = 1 + (scene.seed * 1000003 + s * 7919 + k) % 900000000
+            if isinstance(scene.sources[s]["velocity"], str):
+                vel = "v_ux v_uy v_uz" if scene.flow else "0 0 0"
+            else:
+                vel = f"{u[0]:.17g} {u[1]:.17g} {u[2]:.17g}"
+            c += [f"create_atoms    {nt + 1} random 1 {seed} src{s} overlap {r + rmax:.17g} maxtry 50 units box",
                   f"group           new type {nt + 1}",
                   f"set             group new diameter {2 * r:.17g}",
                   f"set             group new density {scene.materials[mat].rho:.17g}",
-                  f"velocity        new set {u[0]:.17g} {u[1]:.17g} {u[2]:.17g} units box",
+                  f"velocity        new set {vel} units box",
                   f"set             group new type {mat + 1}", "group           new clear"]
     if steps > done:
         c.append(f"run             {steps - done}")
