@@ -214,8 +214,10 @@ def wall_lines(k, w, model):
     side): LAMMPS 2025's ``fix wall/gran/region`` loses JKR's hysteresis (it lets go of the sphere where the
     surfaces part, not at the pull-off distance: with damping off a 1 um sphere leaves the plate's steel
     at 0.3 m/s with e_n 1.000, against 0.959 from fix wall/gran and from agglo at the same break point;
-    benchmarks/lammps_wall_impacts.py), so only the other walls (tilted planes, cylinders, which fix wall/gran
-    cannot place) use a region. Returns (lines, True if a region wall)."""
+    benchmarks/lammps_wall_impacts.py, tests/test_lammps.py). The reason, in LAMMPS's source: the region fix
+    searches contacts within radius + pulloff_distance(radius, 0), and the JKR pull-off distance of
+    R* = r*0/(r+0) = 0 is 0. So only the walls fix wall/gran cannot place (tilted planes, cylinders; its
+    zcylinder holds spheres inside) use a region. Returns (lines, True if a region wall)."""
     kind, p, n, R = int(w[0]), w[1:4], w[4:7], w[7]
     ax = int(np.argmax(np.abs(n)))
     along = abs(abs(n[ax]) - 1) <= 1e-12

@@ -317,9 +317,10 @@ def test_import_round_trip(tmp_path, capsys):
 
 def test_plate_scene_on_two_ranks_imported(tmp_path, capsys):
     """The plate scene (stagnation flow, gravity, source, adhesive steel wall), shortened, on 2 ranks of the
-    current LAMMPS, imported: particles enter from the source at its rate, are carried to the plate by the
-    flow (they arrive at about 4 m/s and rebound in this short run), and every one is alive or counted as
-    escaped through the open sides."""
+    current LAMMPS, imported: particles enter from the source at its rate, none escapes in this short run
+    (the flow carries them about 4 um towards the plate), and none moves faster than the flow anywhere in the
+    domain (0.78 m/s at its corners): sources that placed spheres into each other shot them out at up to
+    11 m/s and lost half of them through the sides."""
     import tomllib
     from agglo.scene import Scene
     from coupling.lammps import export
@@ -343,7 +344,8 @@ def test_plate_scene_on_two_ranks_imported(tmp_path, capsys):
     assert s["particles_alive"] + s["escaped"] == s["particles_injected"]
     from agglo.output import read_h5
     h = read_h5(os.path.join(run, "timeseries.h5"))
-    assert min(float((fr["x"][:, 1] - fr["r"]).min()) for fr in h.values()) < 0.5e-6     # at the plate y = 0
+    assert s["escaped"] == 0
+    assert max(float(np.linalg.norm(fr["v"], axis=1).max()) for fr in h.values()) < 0.8
     assert os.path.getsize(os.path.join(run, "deposit.png")) > 0
     capsys.readouterr()
 
@@ -389,8 +391,8 @@ def test_lammps_2021_jkr_wall_gives_nan(tmp_path):
     out = str(tmp_path / "w")
     export(sc, out, version="2025")
     deck = open(os.path.join(out, "in.agglo")).read()
-    jkr = re.search(r"wall/gran/region granular (jkr \S+) \S+ (.*) region wall0", deck)
-    tsuji = deck.replace(jkr.group(0), f"wall/gran/region granular {jkr.group(1)} 0.6 {jkr.group(2)} region wall0")
+    jkr = re.search(r"wall/gran granular (jkr \S+) \S+ (.*) yplane 0 NULL", deck)
+    tsuji = deck.replace(jkr.group(0), f"wall/gran granular {jkr.group(1)} 0.6 {jkr.group(2)} yplane 0 NULL")
     open(os.path.join(out, "in.agglo"), "w").write(tsuji.replace("damping viscoelastic", "damping tsuji"))
     env = dict(os.environ, OMP_NUM_THREADS="1")
     p = subprocess.run([LMP["2021"], "-in", "in.agglo", "-log", "none"], cwd=out, capture_output=True, text=True,
