@@ -431,57 +431,26 @@ def test_brownian_equipartition_in_lammps(gen, ranks, tmp_path, capsys):
     assert ratio == pytest.approx(1.0, abs=0.06)
 
 
-STEEL = dict(E=2e11, nu=0.29, rho=7800.0, gamma=0.03)
+def benchmark(name):
+    """A module of benchmarks/ (the single-impact and fibre comparisons live there, with their commands)."""
+    import importlib
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir, "benchmarks"))
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.pop(0)
 
 
 def _one_impact(tmp_path, name, v, theta, gen, damping=True, wall="plane", rolling=True):
-    """(e_n, e_t, stuck) of a 1 um sphere (default material) onto the plate scene's steel, exported for gen and run
-    by LAMMPS: wall = "plane" (the exported fix wall/gran), "region" (the deck edited to fix wall/gran/region) or
-    "sphere" (a free steel sphere of radius 1 mm, effective radius 0.1 % from the wall's, LAMMPS's own mixing;
-    the only adhesive wall LAMMPS 2021 can run)."""
-    from agglo.scene import Scene
-    from coupling.lammps import export
-    from coupling.lammps_import import read_dump
-    th = math.radians(theta)
-    vel = [v * math.sin(th), -v * math.cos(th), 0.0]
-    mats = [{"name": "p"}, dict(STEEL, name="steel")]
-    models = {"break_at": "pulloff_force", "damping": "viscous" if damping else "none"}
-    if not rolling:
-        models.update(rolling="none", twisting="none")
-    if wall == "sphere":
-        big = 1e-3
-        d = {"domain": {"lo": [-2 * big, -2.2 * big, -2 * big], "hi": [2 * big, 2e-5, 2 * big], "outflow": False},
-             "particles": [{"positions": [[0, 1.002e-6, 0]], "radius": 1e-6, "velocity": vel, "material": "p"},
-                           {"positions": [[0, -big, 0]], "radius": big, "material": "steel"}]}
-    else:
-        d = {"domain": {"lo": [-2e-5, -1e-6, -2e-5], "hi": [2e-5, 2e-5, 2e-5], "periodic": [True, False, True],
-                        "outflow": False},
-             "walls": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0], "material": "steel"}],
-             "particles": [{"positions": [[0, 1.002e-6, 0]], "radius": 1e-6, "velocity": vel, "material": "p"}]}
-    sc = Scene(dict(d, scene={"name": "w", "dt": 2e-11}, materials=mats, models=models, output={"every": 30000},
-                    stop={"steps": 30000}), source=str(tmp_path / "w.toml"))
-    out = str(tmp_path / name)
-    export(sc, out, version=gen)
-    if wall == "region":
-        deck = open(os.path.join(out, "in.agglo")).read()
-        deck = re.sub(r"(?m)^(fix\s+wall0 all wall/gran) (granular .*) yplane 0 NULL$",
-                      r"region wall0 plane 0 0 0 0 1 0\n\1/region \2 region wall0", deck)
-        assert "wall/gran/region" in deck
-        open(os.path.join(out, "in.agglo"), "w").write(deck)
-    run_deck(out, gen)
-    fr = read_dump(os.path.join(out, DUMP))[-1][1]
-    k = int(np.argmin(fr["radius"]))
-    en = fr["vy"][k] / (v * math.cos(th))
-    et = fr["vx"][k] / (v * math.sin(th)) if theta else None
-    return en, et, bool(en < 1e-3)
+    W = benchmark("lammps_wall_impacts")
+    folder = tmp_path / name
+    folder.mkdir()
+    need(gen)
+    return W.impact_lammps(str(folder), LMP[gen], gen, v, theta, wall, damping, rolling)
 
 
 def _agglo_impact(v, theta, damping=True, rolling=True):
-    import agglo
-    r = agglo.collide(r1=1e-6, r2="wall", wall_material=agglo.Material(**STEEL), v=v, theta=theta,
-                      break_at="pulloff_force", damping=damping, rolling=rolling, twisting=rolling)
-    return r.e_n, r.e_t, r.outcome != "rebound"
-
+    return benchmark("lammps_wall_impacts").impact_agglo(v, theta, damping, rolling)
 
 
 def test_wall_impacts_exact_on_2021(tmp_path, capsys):
@@ -531,3 +500,28 @@ def test_wall_impacts_2025(tmp_path, capsys):
         elif not a[2]:
             assert -0.06 < b[0] - a[0] < (0.03 if v <= 0.5 else 0.0), (v, th, a, b)
     assert reg[0] > 0.99 > rows[0][3][0] + 0.02
+
+
+# ---------------------------------------------------------------------- the fibre scene, both codes
+def test_fibre_capture_agrees_on_two_ranks(tmp_path, capsys):
+    """The fibre scene in the LAMMPS-compatible mode (break at the force minimum), a short slice (16 particles
+    entering 10 um upstream of the fibre, 20 us), run by agglo and by LAMMPS 2025 on 2 ranks, each through its
+    summary (LAMMPS's imported): capture efficiency within two combined binomial standard errors. At 16
+    particles that error is about 0.15: this guards against gross disagreement; the full scene (120 particles,
+    and the particle count a 0.05 difference needs) is benchmarks/lammps_fibre.py, its output in
+    docs/reports/lammps_fibre.txt."""
+    need("2025", 2)
+    F = benchmark("lammps_fibre")
+    d = F.compatible_scene(16)
+    src = d["sources"][0]
+    src["region"]["lo"][0] = src["region"]["hi"][0] = -15e-6
+    d["stop"]["time"] = 16 / src["rate"] + 2e-5
+    a = F.run_agglo(d, str(tmp_path / "agglo"))
+    b = F.run_lammps(d, str(tmp_path / "lmp"), str(tmp_path / "run"), 2, LMP["2025"])
+    ea, sa = F.binomial(a["deposited"], a["particles_injected"])
+    eb, sb = F.binomial(b["deposited"], b["particles_injected"])
+    with capsys.disabled():
+        print(f"\n  fibre slice, 16 particles: agglo {a['deposited']}/{a['particles_injected']}, LAMMPS 2025 on 2 ranks "
+              f"{b['deposited']}/{b['particles_injected']} (escaped {a['escaped']} / {b['escaped']})")
+    assert a["particles_injected"] == b["particles_injected"] == 16
+    assert abs(ea - eb) <= 2 * math.hypot(sa, sb)
