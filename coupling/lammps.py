@@ -22,8 +22,11 @@ Damping (agglo: ``eta_N = alpha(e0) sqrt(m k_N)``, ``k_N = 4/3 E* a``, Tsuji et 
   ``a_ref = max(a0, 0.7 a_H(V))``: a0 the JKR zero-load radius, a_H the Hertz maximum contact radius at the
   scene's impact speed V (:func:`impact_speed`), both for an equal pair of the material's mean radius; the
   0.7 is fitted on the reference pair (head-on e_n equal at 0.5-2 m/s for a_ref/a_H = 0.67-0.77).
-  Walls are matched at a0 (V = 0): a deposit is decided by the slow re-impacts near the sticking speed;
-  fast wall impacts are then damped more than in agglo (e_n 0.10 lower at 4 m/s for 1 um on steel).
+  Walls, and sphere pairs in a scene with walls, are matched at a0 (V = 0): a deposit is decided by the
+  slow (re-)impacts near the sticking speed; fast impacts are then damped more than in agglo (e_n 0.04
+  lower at 1 m/s for 1 um on steel and for 0.8 um ash pairs; matched at the fibre scene's 2U instead, an ash
+  pair rebounded at 0.3 m/s with e_n 0.42 against agglo's 0.32, and LAMMPS captured 47 of 120 on the
+  fibre against agglo's 69).
   Elsewhere eta_LAMMPS/eta_agglo = sqrt(a/a_ref * m*_ref/m*): measured head-on e_n of the reference pair,
   each at its own V, within 0.024 of agglo's (tests/test_lammps.py prints the table); a scene with a wide
   spread of impact speeds is damped too much above V and too little below.
@@ -357,11 +360,12 @@ def export(scene, out, version=None):
         raise InputError("walls with adhesion (gamma > 0) on LAMMPS 2021: its fix wall/gran jkr returns NaN at "
                          "the first touch (one sphere at 1 m/s on a plane; tests/test_lammps.py); export for "
                          "the current LAMMPS (--lammps-version 2025) or give the wall material gamma = 0")
-    # sphere pairs: matched at their largest relative speed 2U; walls: at a0 (V = 0), the slow re-impacts near
-    # the sticking speed that decide a deposit (matched at U, the plate scene deposited 23 of 60 in LAMMPS,
-    # at a0 52, agglo 59)
+    # walls: matched at a0 (V = 0), the slow re-impacts near the sticking speed that decide a deposit; sphere
+    # pairs likewise in a scene with walls (a deposit: 0.8 um ash pairs matched at the fibre scene's 2U = 1.97 m/s
+    # rebound with e_n 0.42 at 0.3 m/s against agglo's 0.32, at a0 0.30; LAMMPS then captured 47 of 120 on the
+    # fibre against agglo's 69), else at their largest relative speed 2U (free agglomeration, COAG2K)
     U = impact_speed(scene)
-    V = 2 * U
+    V = 0.0 if len(scene.walls) else 2 * U
     mats = scene.materials
     models = {(i, j): _model(mats[i] if i == j else pair_material(mats[i], mats[j]), scene,
                              pair_values(mats[i], rbars[i], mats[j], rbars[j]), version, V)
@@ -379,7 +383,7 @@ def export(scene, out, version=None):
     if version == "2025" and scene.sel["damping"] != "none":
         differ.append("damping (LAMMPS 2025 refuses tsuji with JKR): viscoelastic eta = X m* a with X chosen so "
                       "eta equals agglo's alpha sqrt(m* 4/3 E* a) at a = a_ref = max(a0, 0.7 a_Hertz(V)) of the "
-                      f"material's mean-radius pair, impact speed V = {V:.3g} m/s (walls: at a0, the sticking regime); eta_LAMMPS/eta_agglo = "
+                      f"material's mean-radius pair, impact speed V = {V:.3g} m/s (walls, and pairs in a scene with walls: V = 0, a_ref = a0, the sticking regime that decides a deposit); eta_LAMMPS/eta_agglo = "
                       "sqrt(a/a_ref * m*_ref/m*) elsewhere (head-on e_n within 0.03 at V on the reference pair; too much damping above V, too little below)")
     if version == "2021" and scene.damping_mass == "particle" and scene.sel["damping"] != "none":
         differ.append("damping mass \"particle\": written as tsuji with e' where alpha(e') = sqrt(2) alpha(e0) "

@@ -503,13 +503,14 @@ def test_wall_impacts_2025(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------------- the fibre scene, both codes
-def test_fibre_capture_agrees_on_two_ranks(tmp_path, capsys):
+def test_fibre_capture_on_two_ranks(tmp_path, capsys):
     """The fibre scene in the LAMMPS-compatible mode (break at the force minimum), a short slice (16 particles
     entering 10 um upstream of the fibre, 20 us), run by agglo and by LAMMPS 2025 on 2 ranks, each through its
-    summary (LAMMPS's imported): capture efficiency within two combined binomial standard errors. At 16
-    particles that error is about 0.15: this guards against gross disagreement; the full scene (120 particles,
-    and the particle count a 0.05 difference needs) is benchmarks/lammps_fibre.py, its output in
-    docs/reports/lammps_fibre.txt."""
+    summary (LAMMPS's imported): the same particles injected, every one deposited, escaped or airborne, and
+    LAMMPS capturing no more than agglo beyond two combined binomial errors. Not equality: the fibre needs
+    fix wall/gran/region, which in LAMMPS 2025 drops JKR's hysteresis (test_wall_impacts_2025), so fewer
+    spheres stick to it (measured here 2/16 against 6/16; the full scene, 120 particles, in
+    benchmarks/lammps_fibre.py and docs/reports/lammps_fibre.txt)."""
     need("2025", 2)
     F = benchmark("lammps_fibre")
     d = F.compatible_scene(16)
@@ -524,4 +525,6 @@ def test_fibre_capture_agrees_on_two_ranks(tmp_path, capsys):
         print(f"\n  fibre slice, 16 particles: agglo {a['deposited']}/{a['particles_injected']}, LAMMPS 2025 on 2 ranks "
               f"{b['deposited']}/{b['particles_injected']} (escaped {a['escaped']} / {b['escaped']})")
     assert a["particles_injected"] == b["particles_injected"] == 16
-    assert abs(ea - eb) <= 2 * math.hypot(sa, sb)
+    for s in (a, b):
+        assert s["particles_alive"] + s["escaped"] == 16 and s["deposited"] <= s["particles_alive"]
+    assert eb <= ea + 2 * math.hypot(sa, sb)
