@@ -421,7 +421,9 @@ def export(scene, out, version=None):
         differ.append(f"{len(scene.sources)} source(s): agglo's sizes and entry steps; positions are LAMMPS's own "
                       "uniform draws in the region (create_atoms random, redrawn while within r + r_max of a centre, "
                       "50 tries; agglo redraws overlapping spheres, 50 tries): the same distribution, other points; "
-                      "a particle that finds no room is dropped by LAMMPS, delayed to the next check by agglo")
+                      "a particle that finds no room is dropped by LAMMPS, delayed to the next check by agglo" + (
+                          "; LAMMPS 2021 has no overlap check in create_atoms: agglo's first draw is placed and "
+                          "dropped at once (delete_atoms overlap) if it overlaps" if version == "2021" else ""))
     if scene.outflow and not scene.periodic.all():
         differ.append("outflow: LAMMPS drops a leaving atom at its next neighbour rebuild, agglo at the next "
                       "check (every 200 steps)")
@@ -488,7 +490,7 @@ def export(scene, out, version=None):
           f"thermo          {every}",
           f"dump            frames all custom {every} {DUMP} {DUMP_COLUMNS}",
           "dump_modify     frames sort id format float %.17g", ""]
-    c += _run_lines(scene, ins, steps, every, nt)
+    c += _run_lines(scene, ins, steps, every, nt, version)
     c += ["", "# the final state as the dump's last frame (the step count need not be a multiple of the interval)",
           "undump          frames",
           f"write_dump      all custom {DUMP} {DUMP_COLUMNS} modify append yes sort id format float %.17g",
@@ -549,9 +551,11 @@ def _break_gap(scene, rmax):
     return jkr_scales(rmax / 2, E, g)[2]
 
 
-def _run_lines(scene, ins, steps, every, nt):
+def _run_lines(scene, ins, steps, every, nt, version="2025"):
     """The run: one ``run`` when nothing is inserted, else runs between the insertion steps; each source
-    particle placed by ``create_atoms random`` in its source's region (no centre within r + r_max)."""
+    particle placed by ``create_atoms random`` in its source's region (no centre within r + r_max; 2025).
+    LAMMPS 2021's create_atoms has no overlap check: there agglo's first draw is placed and dropped at once
+    (``delete_atoms overlap``) if a centre lies within r + r_max (stated)."""
     rmax = max([d[2] for lst in ins.values() for d in lst] +
                [float(p["r"].max()) for p in scene.particles if len(p["r"])])
     c, done = [], 0
@@ -569,10 +573,14 @@ def _run_lines(scene, ins, steps, every, nt):
                 vel = "v_ux v_uy v_uz" if scene.flow else "0 0 0"
             else:
                 vel = f"{u[0]:.17g} {u[1]:.17g} {u[2]:.17g}"
-            c += [f"create_atoms    {nt + 1} random 1 {seed} src{s} overlap {r + rmax:.17g} maxtry 50 units box",
-                  f"group           new type {nt + 1}",
-                  f"set             group new diameter {2 * r:.17g}",
-                  f"set             group new density {scene.materials[mat].rho:.17g}",
+            if version == "2021":
+                c += [f"create_atoms    {nt + 1} single {x[0]:.17g} {x[1]:.17g} {x[2]:.17g} units box",
+                      f"group           new type {nt + 1}", f"set             group new diameter {2 * r:.17g}",
+                      f"delete_atoms    overlap {r + rmax:.17g} new all compress no"]
+            else:
+                c += [f"create_atoms    {nt + 1} random 1 {seed} src{s} overlap {r + rmax:.17g} maxtry 50 units box",
+                      f"group           new type {nt + 1}", f"set             group new diameter {2 * r:.17g}"]
+            c += [f"set             group new density {scene.materials[mat].rho:.17g}",
                   f"velocity        new set {vel} units box",
                   f"set             group new type {mat + 1}", "group           new clear"]
     if steps > done:
