@@ -528,3 +528,27 @@ def test_fibre_capture_on_two_ranks(tmp_path, capsys):
     for s in (a, b):
         assert s["particles_alive"] + s["escaped"] == 16 and s["deposited"] <= s["particles_alive"]
     assert eb <= ea + 2 * math.hypot(sa, sb)
+
+
+@pytest.mark.parametrize("gen", GENS)
+def test_sources_never_place_spheres_into_each_other(gen, tmp_path):
+    """Ten 1 um spheres from a 2 um source cube, 10 ns apart (they move 0.1 nm in between): 2025 redraws
+    (create_atoms random ... overlap), 2021 drops an overlapping newcomer; either way no two spheres ever
+    overlap by more than a JKR contact does (centres >= 1.99 um), and at least one is placed."""
+    from agglo.scene import Scene
+    from coupling.lammps import export
+    from coupling.lammps_import import read_dump
+    need(gen)
+    d = {"scene": {"name": "src", "dt": 1e-9, "seed": 3}, "domain": {"lo": [0, 0, 0], "hi": [2e-5] * 3,
+                                                                   "periodic": [True] * 3},
+         "sources": [{"region": {"lo": [5e-6] * 3, "hi": [7e-6] * 3}, "rate": 1e8, "count": 10,
+                      "size": {"dist": "mono", "radius": 1e-6}, "velocity": [0.01, 0, 0]}],
+         "output": {"every": 200}, "stop": {"steps": 3000}}
+    out = str(tmp_path / gen)
+    export(Scene(d, source=str(tmp_path / "s.toml")), out, version=gen)
+    n = int(re.search(r"NATOMS_END (\d+)", run_deck(out, gen)).group(1))
+    assert 1 <= n <= 10
+    for _, fr in read_dump(os.path.join(out, DUMP)):
+        x = np.column_stack([fr["x"], fr["y"], fr["z"]])
+        dist = np.linalg.norm(x[:, None] - x[None], axis=2) + np.eye(len(x))
+        assert dist.min() >= 1.99e-6
