@@ -25,8 +25,8 @@ Damping (agglo: ``eta_N = alpha(e0) sqrt(m k_N)``, ``k_N = 4/3 E* a``, Tsuji et 
   Walls, and sphere pairs in a scene with walls, are matched at a0 (V = 0): a deposit is decided by the
   slow (re-)impacts near the sticking speed; fast impacts are then damped more than in agglo (e_n 0.04
   lower at 1 m/s for 1 um on steel and for 0.8 um ash pairs; matched at the fibre scene's 2U instead, an ash
-  pair rebounded at 0.3 m/s with e_n 0.42 against agglo's 0.32, and LAMMPS captured 47 of 120 on the
-  fibre against agglo's 69).
+  pair rebounded at 0.3 m/s with e_n 0.42 against agglo's 0.32; the fibre scene's capture did not depend on
+  it: 47 and 46 of 120 in LAMMPS, 69 in agglo, docs/reports/lammps_fibre.txt).
   Elsewhere eta_LAMMPS/eta_agglo = sqrt(a/a_ref * m*_ref/m*): measured head-on e_n of the reference pair,
   each at its own V, within 0.024 of agglo's (tests/test_lammps.py prints the table); a scene with a wide
   spread of impact speeds is damped too much above V and too little below.
@@ -362,8 +362,8 @@ def export(scene, out, version=None):
                          "the current LAMMPS (--lammps-version 2025) or give the wall material gamma = 0")
     # walls: matched at a0 (V = 0), the slow re-impacts near the sticking speed that decide a deposit; sphere
     # pairs likewise in a scene with walls (a deposit: 0.8 um ash pairs matched at the fibre scene's 2U = 1.97 m/s
-    # rebound with e_n 0.42 at 0.3 m/s against agglo's 0.32, at a0 0.30; LAMMPS then captured 47 of 120 on the
-    # fibre against agglo's 69), else at their largest relative speed 2U (free agglomeration, COAG2K)
+    # rebound with e_n 0.42 at 0.3 m/s against agglo's 0.32, at a0 0.30), else at their largest relative
+    # speed 2U (free agglomeration, COAG2K)
     U = impact_speed(scene)
     V = 0.0 if len(scene.walls) else 2 * U
     mats = scene.materials
