@@ -22,15 +22,19 @@ Damping (agglo: ``eta_N = alpha(e0) sqrt(m k_N)``, ``k_N = 4/3 E* a``, Tsuji et 
   ``a_ref = max(a0, 0.7 a_H(V))``: a0 the JKR zero-load radius, a_H the Hertz maximum contact radius at the
   scene's impact speed V (:func:`impact_speed`), both for an equal pair of the material's mean radius; the
   0.7 is fitted on the reference pair (head-on e_n equal at 0.5-2 m/s for a_ref/a_H = 0.67-0.77).
-  Walls are matched at a0 (V = 0): a deposit is decided by the slow re-impacts near the sticking speed;
-  fast wall impacts are then damped more than in agglo (e_n 0.10 lower at 4 m/s for 1 um on steel).
+  Walls, and sphere pairs in a scene with walls, are matched at a0 (V = 0): a deposit is decided by the
+  slow (re-)impacts near the sticking speed; fast impacts are then damped more than in agglo (e_n 0.04
+  lower at 1 m/s for 1 um on steel and for 0.8 um ash pairs; matched at the fibre scene's 2U instead, an ash
+  pair rebounded at 0.3 m/s with e_n 0.42 against agglo's 0.32; the fibre scene's capture did not depend on
+  it: 47 and 46 of 120 in LAMMPS, 69 in agglo, docs/reports/lammps_fibre.txt).
   Elsewhere eta_LAMMPS/eta_agglo = sqrt(a/a_ref * m*_ref/m*): measured head-on e_n of the reference pair,
   each at its own V, within 0.024 of agglo's (tests/test_lammps.py prints the table); a scene with a wide
   spread of impact speeds is damped too much above V and too little below.
 - damping "none": ``jkr E 0 nu gamma damping viscoelastic`` (eta = 0) in both generations (2021 refuses
   ``damping viscoelastic 0.0``: the coefficient belongs to ``jkr``); sliding "none": a zero
   ``linear_history`` spring.
-- walls: ``fix wall/gran/region`` with the wall material's coefficients. LAMMPS 2021's JKR wall returns NaN
+- walls: ``fix wall/gran`` (planes along x, y, z) or ``fix wall/gran/region`` (tilted planes, cylinders; in
+  2025 it loses JKR's hysteresis, see :func:`wall_lines`) with the wall material's coefficients. LAMMPS 2021's JKR wall returns NaN
   at the first touch (one sphere at 1 m/s on a plane), so adhesive walls are refused for 2021.
 The tangential and rolling dampers of LAMMPS are x_gamma times the normal one, as agglo's eta_T = eta_N.
 
@@ -49,10 +53,13 @@ Scene physics in LAMMPS commands (no Python in the loop):
   variance as agglo's; another random stream, and per-rank streams, so runs agree in distribution only).
   ``fix langevin`` is not used: its damping would act on top of the drag and it has no per-atom size
   dependence of the friction;
-- sources: the same draws as agglo's run loop (particle k of source s from a generator seeded by
-  (seed, s, k): size, position in the region, velocity = the flow's there) inserted with
-  ``create_atoms single`` at the same check steps (agglo.run.CHECK); agglo redraws a position that
-  overlaps a live particle, the deck places the first draw (stated);
+- sources: agglo's sizes (particle k of source s from a generator seeded by (seed, s, k)) at agglo's check
+  steps (agglo.run.CHECK), placed by ``create_atoms random 1 SEED REGION overlap D maxtry 50``: LAMMPS's
+  own uniform draw in the source region, redrawn up to 50 times while a centre lies within D = r + r_max
+  (agglo redraws up to 50 times while the spheres overlap; placing agglo's first draw unchecked put
+  spheres into each other in the plate scene, and the JKR repulsion shot them out at up to 11 m/s);
+  velocity the flow's at the drawn point (``velocity set v_ux v_uy v_uz``) or the source's; positions
+  agree in distribution, not one by one (stated);
 - outflow: ``boundary f`` on non-periodic axes drops leaving atoms (``thermo_modify lost ignore`` after the
   last ``thermo_style``, which would reset it); ``outflow = false``: ``boundary m`` (the box follows them);
 - stop: ``stop.time``/``stop.steps`` set the step count. ``stop.settled``/``stop.injected`` (no particle
@@ -111,29 +118,29 @@ def alpha_inverse(target):
     return 0.5 * (lo + hi)
 
 
-def _pair(m, rbar, wall=False):
-    """Effective pair values of two spheres of radius rbar, or (wall) of one and a wall, both of m."""
-    from agglo.materials import effective_pair
-    vals = [m.E, m.nu, m.rho, m.gamma, m.e0, m.mu, m.xi_crit]
-    return effective_pair(rbar, *vals, math.inf if wall else rbar, *vals)
-
-
-def wall_material(particle, wall, rbar):
-    """The material whose like-with-like mixing (as LAMMPS's fix wall/gran applies its one set of
-    coefficients to both bodies) gives agglo's particle-wall pair: E = 2 (1 - nu^2) E*, nu of the particle,
-    gamma, e0, mu, xi_crit the pair's (geometric means). G* then follows LAMMPS's rule (stated)."""
+def pair_values(mi, ri, mj, rj):
+    """agglo's effective pair values (R*, m*, E*, G*, gamma, e0, mu, xi_crit; agglo.materials.effective_pair) of
+    a sphere of radius ri of material mi and one of radius rj (math.inf: a wall) of mj."""
     from agglo.materials import effective_pair
     v = lambda m: [m.E, m.nu, m.rho, m.gamma, m.e0, m.mu, m.xi_crit]
-    _, _, E, _, gam, e0, mu, xi = effective_pair(rbar, *v(particle), math.inf, *v(wall))
-    return particle.with_(E=2 * (1 - particle.nu ** 2) * E, gamma=gam, e0=e0, mu=mu, xi_crit=xi)
+    return effective_pair(ri, *v(mi), rj, *v(mj))
 
 
-def _rolling_constants(m, rbar, wall=False):
-    """(k_R/R* [N/m], gamma_R [N s/m], xi_crit/R*) at a = a0 for a pair of equal spheres of radius rbar
-    (or a sphere and a wall)."""
+def pair_material(mi, mj):
+    """The material whose like-with-like mixing gives agglo's pair of mi and mj: E = 2 (1 - nu_i^2) E*, nu of mi,
+    gamma, e0, mu, xi_crit the pair's (geometric means). Written as explicit ``pair_coeff i j`` (LAMMPS 2021's
+    own mixing of unlike JKR types puts G* into the Poisson slot and the run blows up: a 1 um sphere at 0.2 m/s
+    onto a 1 mm one left at 1700 m/s) and as a wall's one coefficient set (fix wall/gran applies it to both
+    bodies). G* then follows LAMMPS's rule from E and nu_i (stated)."""
+    _, _, E, _, gam, e0, mu, xi = pair_values(mi, 1.0, mj, 1.0)
+    return mi.with_(E=2 * (1 - mi.nu ** 2) * E, gamma=gam, e0=e0, mu=mu, xi_crit=xi)
+
+
+def _rolling_constants(pair):
+    """(k_R/R* [N/m], gamma_R [N s/m], xi_crit/R*) at a = a0 for the pair values ``pair`` (pair_values)."""
     from agglo.contact.damping import alpha_of_e
     from agglo.contact.params import jkr_scales
-    R, meff, E, _, gam, e0, _, xi = _pair(m, rbar, wall)
+    R, meff, E, _, gam, e0, _, xi = pair
     FC, a0, _ = jkr_scales(R, E, gam)
     kN = 4.0 / 3.0 * E * a0             # agglo's rolling damper is eta_N = alpha sqrt(m* k_N), here at a0
     return 4.0 * FC / R, alpha_of_e(e0) * math.sqrt(meff * kN), xi / R
@@ -168,7 +175,7 @@ def impact_speed(scene):
     return max(V)
 
 
-def _damping(m, scene, rbar, gen, V, wall=False):
+def _damping(m, scene, pair, gen, V):
     """(second jkr coefficient, damping phrase) for one material; refuses what LAMMPS cannot take."""
     from agglo.contact.damping import effective_alpha
     if scene.sel["damping"] == "none" or m.e0 >= 1.0:
@@ -181,20 +188,22 @@ def _damping(m, scene, rbar, gen, V, wall=False):
                              f"{alpha:.4g} exceeds alpha(0) = 1.2728, which LAMMPS's tsuji law cannot reach; "
                              "use damping_mass = \"effective\" or a larger e0")
         return e, "damping tsuji"
-    R, meff, E, _, gam, _, _, _ = _pair(m, rbar, wall)
+    R, meff, E, _, gam, _, _, _ = pair
     a = reference_radius(R, meff, E, gam, V)
     return alpha * math.sqrt(4.0 / 3.0 * E / (meff * a)), "damping viscoelastic"
 
 
-def _model(m, scene, rbar, gen, V, wall=False):
-    x, damp = _damping(m, scene, rbar, gen, V, wall)
+def _model(m, scene, pair, gen, V):
+    """The granular model phrase of material m (pair_material for unlike bodies) whose damping and rolling
+    constants are set for the pair values ``pair`` (pair_values) at impact speed V."""
+    x, damp = _damping(m, scene, pair, gen, V)
     sel = scene.sel
     # sliding "none": a zero linear_history spring (linear_nohistory with rolling and twisting off leaves
     # LAMMPS 2021 with no history and it stops with "Neighbor history overflow")
     tang = f"tangential mindlin NULL 1.0 {m.mu:.17g}" if sel["sliding"] != "none" else \
         "tangential linear_history 0.0 0.0 0.0"
     if sel["rolling"] != "none":
-        kr, gr, mr = _rolling_constants(m, rbar, wall)
+        kr, gr, mr = _rolling_constants(pair)
         roll = f"rolling sds {kr:.17g} {gr:.17g} {mr:.17g}"
     else:
         roll = "rolling none"
@@ -202,16 +211,30 @@ def _model(m, scene, rbar, gen, V, wall=False):
     return f"jkr {m.E:.17g} {x:.17g} {m.nu:.17g} {m.gamma:.17g} {damp} {tang} {roll} {twist}"
 
 
-def _region(k, w):
-    """A wall row (agglo.walls layout: kind, point, normal/axis, radius) as a LAMMPS region."""
+def wall_lines(k, w, model):
+    """A wall row (agglo.walls layout: kind, point, normal/axis, radius) as LAMMPS commands with the wall's
+    contact ``model``. A plane along x, y or z is ``fix wall/gran ... {x,y,z}plane`` (particles on the normal's
+    side): LAMMPS 2025's ``fix wall/gran/region`` loses JKR's hysteresis (it lets go of the sphere where the
+    surfaces part, not at the pull-off distance: with damping off a 1 um sphere leaves the plate's steel
+    at 0.3 m/s with e_n 1.000, against 0.959 from fix wall/gran and from agglo at the same break point;
+    benchmarks/lammps_wall_impacts.py, tests/test_lammps.py). The reason, in LAMMPS's source: the region fix
+    searches contacts within radius + pulloff_distance(radius, 0), and the JKR pull-off distance of
+    R* = r*0/(r+0) = 0 is 0. So only the walls fix wall/gran cannot place (tilted planes, cylinders; its
+    zcylinder holds spheres inside) use a region. Returns (lines, True if a region wall)."""
     kind, p, n, R = int(w[0]), w[1:4], w[4:7], w[7]
-    if kind == 0:
-        return f"region wall{k} plane {p[0]:.17g} {p[1]:.17g} {p[2]:.17g} {n[0]:.17g} {n[1]:.17g} {n[2]:.17g}"
     ax = int(np.argmax(np.abs(n)))
-    if abs(abs(n[ax]) - 1) > 1e-12:
-        raise InputError(f"walls: cylinder axis {n.tolist()} is not along x, y or z; LAMMPS regions need that")
-    c = [p[i] for i in range(3) if i != ax]
-    return f"region wall{k} cylinder {'xyz'[ax]} {c[0]:.17g} {c[1]:.17g} {R:.17g} INF INF side out"
+    along = abs(abs(n[ax]) - 1) <= 1e-12
+    if kind == 0 and along:
+        lo, hi = (f"{p[ax]:.17g}", "NULL") if n[ax] > 0 else ("NULL", f"{p[ax]:.17g}")
+        return [f"fix             wall{k} all wall/gran granular {model} {'xyz'[ax]}plane {lo} {hi}"], False
+    if kind == 0:
+        reg = f"region wall{k} plane {p[0]:.17g} {p[1]:.17g} {p[2]:.17g} {n[0]:.17g} {n[1]:.17g} {n[2]:.17g}"
+    else:
+        if not along:
+            raise InputError(f"walls: cylinder axis {n.tolist()} is not along x, y or z; LAMMPS regions need that")
+        c = [p[i] for i in range(3) if i != ax]
+        reg = f"region wall{k} cylinder {'xyz'[ax]} {c[0]:.17g} {c[1]:.17g} {R:.17g} INF INF side out"
+    return [reg, f"fix             wall{k} all wall/gran/region granular {model} region wall{k}"], True
 
 
 def flow_expressions(flow, fp):
@@ -258,7 +281,7 @@ def source_draw(scene, s, k):
 
 
 def _insertions(scene, dt, steps):
-    """{step: [(x, v, r, mat)]}: particle k of source s enters at the first check step (agglo.run.CHECK)
+    """{step: [(x, v, r, mat, s, k)]}: particle k of source s enters at the first check step (agglo.run.CHECK)
     at or after start + k/rate, as in agglo's run loop."""
     from agglo.run import CHECK
     out = {}
@@ -267,7 +290,7 @@ def _insertions(scene, dt, steps):
             t = src["start"] + k / src["rate"]
             st = 0 if t <= 1e-15 else int(math.ceil((t - 1e-15) / dt / CHECK)) * CHECK
             if st <= steps:
-                out.setdefault(st, []).append(source_draw(scene, s, k))
+                out.setdefault(st, []).append(source_draw(scene, s, k) + (s, k))
     return out
 
 
@@ -337,24 +360,30 @@ def export(scene, out, version=None):
         raise InputError("walls with adhesion (gamma > 0) on LAMMPS 2021: its fix wall/gran jkr returns NaN at "
                          "the first touch (one sphere at 1 m/s on a plane; tests/test_lammps.py); export for "
                          "the current LAMMPS (--lammps-version 2025) or give the wall material gamma = 0")
-    # sphere pairs: matched at their largest relative speed 2U; walls: at a0 (V = 0), the slow re-impacts near
-    # the sticking speed that decide a deposit (matched at U, the plate scene deposited 23 of 60 in LAMMPS,
-    # at a0 52, agglo 59)
+    # walls: matched at a0 (V = 0), the slow re-impacts near the sticking speed that decide a deposit; sphere
+    # pairs likewise in a scene with walls (a deposit: 0.8 um ash pairs matched at the fibre scene's 2U = 1.97 m/s
+    # rebound with e_n 0.42 at 0.3 m/s against agglo's 0.32, at a0 0.30), else at their largest relative
+    # speed 2U (free agglomeration, COAG2K)
     U = impact_speed(scene)
-    V = 2 * U
-    models = [_model(m, scene, rbars[t], version, V) for t, m in enumerate(scene.materials)]
+    V = 0.0 if len(scene.walls) else 2 * U
+    mats = scene.materials
+    models = {(i, j): _model(mats[i] if i == j else pair_material(mats[i], mats[j]), scene,
+                             pair_values(mats[i], rbars[i], mats[j], rbars[j]), version, V)
+              for i in range(nt) for j in range(i, nt)}
     # the particles' most common material meets the walls
     counts = np.bincount(np.concatenate([typ - 1, [d[3] for lst in ins.values() for d in lst]]).astype(int),
                          minlength=nt)
-    pmat = scene.materials[int(np.argmax(counts))]
-    wall_models = [_model(wall_material(pmat, scene.materials[scene.wall_mats[k]], float(all_r.mean())), scene,
-                          float(all_r.mean()), version, 0.0, wall=True) for k in range(len(scene.walls))]
+    pmat = mats[int(np.argmax(counts))]
+    rmean = float(all_r.mean())
+    wall_models = [_model(pair_material(pmat, mats[scene.wall_mats[k]]), scene,
+                          pair_values(pmat, rmean, mats[scene.wall_mats[k]], math.inf), version, 0.0)
+                   for k in range(len(scene.walls))]
 
     lost, differ = [], []
     if version == "2025" and scene.sel["damping"] != "none":
         differ.append("damping (LAMMPS 2025 refuses tsuji with JKR): viscoelastic eta = X m* a with X chosen so "
                       "eta equals agglo's alpha sqrt(m* 4/3 E* a) at a = a_ref = max(a0, 0.7 a_Hertz(V)) of the "
-                      f"material's mean-radius pair, impact speed V = {V:.3g} m/s (walls: at a0, the sticking regime); eta_LAMMPS/eta_agglo = "
+                      f"material's mean-radius pair, impact speed V = {V:.3g} m/s (walls, and pairs in a scene with walls: V = 0, a_ref = a0, the sticking regime that decides a deposit); eta_LAMMPS/eta_agglo = "
                       "sqrt(a/a_ref * m*_ref/m*) elsewhere (head-on e_n within 0.03 at V on the reference pair; too much damping above V, too little below)")
     if version == "2021" and scene.damping_mass == "particle" and scene.sel["damping"] != "none":
         differ.append("damping mass \"particle\": written as tsuji with e' where alpha(e') = sqrt(2) alpha(e0) "
@@ -363,25 +392,38 @@ def export(scene, out, version=None):
         differ.append("damping mass \"particle\": folded into X (sqrt 2)")
     if scene.break_at == "overlap":
         differ.append("break point: LAMMPS breaks at the force minimum (delta = -0.4807 delta_C); this scene "
-                      "breaks at -delta_C (set [models] break_at = \"pulloff_force\" to match)")
+                      "breaks at -delta_C, so LAMMPS's spheres let go sooner and stick less (head-on V_CN of 1 um "
+                      "on steel: 0.246 m/s against 0.298; set [models] break_at = \"pulloff_force\" to match)")
     if scene.sel["rolling"] != "none":
         differ.append("rolling stiffness: LAMMPS takes one constant per type, written at a = a0 for the "
                       "material's mean radius; agglo uses k_R = 4 F_C (a/a0)^1.5 per contact")
     differ.append("torque arm: LAMMPS R_i - delta/2, agglo the distance to the contact plane (the same for "
                   "equal spheres)")
     if nt > 1:
-        differ.append("unlike materials: LAMMPS mixes the i-i coefficients with its own rules")
+        differ.append("unlike materials: explicit pair_coeff i j with agglo's E*, gamma, e0, mu, xi_crit (G* from "
+                      "LAMMPS's rule); damping and rolling constants for the two materials' mean radii")
     if len(scene.walls):
         differ.append("walls: LAMMPS applies one coefficient set to both bodies; it is written so E*, gamma, e0, "
                       "mu and xi_crit equal agglo's particle-wall pair for the particles' most common material "
                       "(G* follows LAMMPS's rule; other materials meet the wall with these values)")
+    region_walls = [k for k, w in enumerate(np.asarray(scene.walls, float).reshape(-1, 8))
+                    if wall_lines(k, w, "")[1] and scene.materials[scene.wall_mats[k]].gamma > 0]
+    if version == "2025" and region_walls:
+        differ.append(f"wall(s) {region_walls} (tilted plane or cylinder) need fix wall/gran/region, which in LAMMPS "
+                      "2025 loses JKR's hysteresis (the sphere is let go where the surfaces part, not at the pull-off "
+                      "distance; undamped 1 um on steel at 0.3 m/s: e_n 1.000 against agglo's 0.959): fewer "
+                      "spheres stick to them than in agglo (no valid mapping; axis-aligned planes use fix wall/gran)")
     if scene.flow is not None:
         differ.append("drag: evaluated with LAMMPS's half-step velocity each step (explicit)")
     if scene.brownian:
         differ.append("Brownian force: LAMMPS's random streams (per rank): the same variance, other deviates")
     if scene.sources:
-        differ.append(f"{len(scene.sources)} source(s): the same sizes, times and first-draw positions as "
-                      "agglo; agglo redraws a position that overlaps a live particle, LAMMPS does not")
+        differ.append(f"{len(scene.sources)} source(s): agglo's sizes and entry steps; positions are LAMMPS's own "
+                      "uniform draws in the region (create_atoms random, redrawn while within r + r_max of a centre, "
+                      "50 tries; agglo redraws overlapping spheres, 50 tries): the same distribution, other points; "
+                      "a particle that finds no room is dropped by LAMMPS, delayed to the next check by agglo" + (
+                          "; LAMMPS 2021 has no overlap check in create_atoms: agglo's first draw is placed and "
+                          "dropped at once (delete_atoms overlap) if it overlaps" if version == "2021" else ""))
     if scene.outflow and not scene.periodic.all():
         differ.append("outflow: LAMMPS drops a leaving atom at its next neighbour rebuild, agglo at the next "
                       "check (every 200 steps)")
@@ -420,9 +462,10 @@ def export(scene, out, version=None):
           "comm_modify     vel yes",
           "read_data       scene.data", "",
           "pair_style      granular"]
-    for t, mdl in enumerate(models):
-        c.append(f"pair_coeff      {t + 1} {t + 1} {mdl}")
-    c.append(f"pair_coeff      {nt + 1} {nt + 1} {models[0]}   # type {nt + 1}: a source particle for one command")
+    for (i, j), mdl in models.items():
+        c.append(f"pair_coeff      {i + 1} {j + 1} {mdl}" + ("   # agglo's mixing (pair_material)" if i != j else ""))
+    # type nt + 1: a source particle for one command (it takes its material's type before the next step)
+    c += [f"pair_coeff      {i + 1} {nt + 1} {models[0, 0]}" for i in range(nt + 1)]
     c += ["",
           "# Neighbours (MPI-safe for bonded JKR pairs): LAMMPS lists a pair while its gap < SKIN and rebuilds",
           "# as soon as any atom moved SKIN/2 (every 1 delay 0 check yes). A pair bonded at a rebuild has a gap",
@@ -431,8 +474,7 @@ def export(scene, out, version=None):
           "# history, on the rank that owns it and as a ghost on its neighbours, through every rebuild.",
           f"neighbor        {skin:.17g} bin", f"neigh_modify    delay 0 every 1 check yes one 2000 page 100000 binsize {binsize:.6g}", ""]
     for k, w in enumerate(np.asarray(scene.walls, float).reshape(-1, 8)):
-        c.append(_region(k, w))
-        c.append(f"fix             wall{k} all wall/gran/region granular {wall_models[k]} region wall{k}")
+        c += wall_lines(k, w, wall_models[k])[0]
     if scene.gravity is not None:
         g = np.asarray(scene.gravity, float)
         gm = float(np.linalg.norm(g))
@@ -448,7 +490,7 @@ def export(scene, out, version=None):
           f"thermo          {every}",
           f"dump            frames all custom {every} {DUMP} {DUMP_COLUMNS}",
           "dump_modify     frames sort id format float %.17g", ""]
-    c += _run_lines(scene, ins, steps, every, nt)
+    c += _run_lines(scene, ins, steps, every, nt, version)
     c += ["", "# the final state as the dump's last frame (the step count need not be a multiple of the interval)",
           "undump          frames",
           f"write_dump      all custom {DUMP} {DUMP_COLUMNS} modify append yes sort id format float %.17g",
@@ -461,7 +503,9 @@ def export(scene, out, version=None):
                 injected=int(len(r) + sum(len(lst) for lst in ins.values())), has_sources=bool(scene.sources),
                 initial=int(len(r)), insert_steps=sorted(st for st, lst in ins.items() for _ in lst),
                 differences=differ, not_exported=lost)
+    check_own_files(out)                     # before the lock file too: a refusal leaves the folder as it was
     with folder_lock(out):                   # everything above refuses before a file is written
+        check_own_files(out)                 # (again under the lock)
         write_text(os.path.join(out, "scene.data"), "\n".join(data) + "\n")
         write_text(os.path.join(out, "in.agglo"), "\n".join(c) + "\n")
         write_json(os.path.join(out, META), meta)
@@ -475,6 +519,28 @@ def export(scene, out, version=None):
     return "\n".join(rep)
 
 
+# the first bytes of each file export() writes: a file of that name that does not start so is the user's
+OWN_MARKS = {"in.agglo": "# in.agglo -- written by 'agglo export lammps'", "scene.data": "agglo scene ",
+             META: '{\n  "scene": '}
+
+
+def check_own_files(out):
+    """Refuse (one line, nothing written) if ``out`` holds a file of a name export() writes that it did not
+    write (its first bytes are not export()'s): a user's own in.agglo or data file is never overwritten."""
+    for name, mark in OWN_MARKS.items():
+        path = os.path.join(out, name)
+        if not os.path.lexists(path):
+            continue
+        try:
+            with open(path, "rb") as fh:
+                ours = os.path.isfile(path) and not os.path.islink(path) and fh.read(len(mark)) == mark.encode()
+        except OSError:
+            ours = False
+        if not ours:
+            raise InputError(f"--out {out}: {name} there was not written by agglo export lammps; refusing to "
+                             "overwrite it (choose another folder); nothing written")
+
+
 def _break_gap(scene, rmax):
     """The largest JKR break gap (delta_C of the largest equal pair of the softest, stickiest material)."""
     from agglo.contact.params import jkr_scales
@@ -485,19 +551,37 @@ def _break_gap(scene, rmax):
     return jkr_scales(rmax / 2, E, g)[2]
 
 
-def _run_lines(scene, ins, steps, every, nt):
-    """The run: one ``run`` when nothing is inserted, else runs between the insertion steps."""
+def _run_lines(scene, ins, steps, every, nt, version="2025"):
+    """The run: one ``run`` when nothing is inserted, else runs between the insertion steps; each source
+    particle placed by ``create_atoms random`` in its source's region (no centre within r + r_max; 2025).
+    LAMMPS 2021's create_atoms has no overlap check: there agglo's first draw is placed and dropped at once
+    (``delete_atoms overlap``) if a centre lies within r + r_max (stated)."""
+    rmax = max([d[2] for lst in ins.values() for d in lst] +
+               [float(p["r"].max()) for p in scene.particles if len(p["r"])])
     c, done = [], 0
+    for s, src in enumerate(scene.sources):
+        lo, hi = src["lo"], src["hi"]
+        c.append(f"region          src{s} block {lo[0]:.17g} {hi[0]:.17g} {lo[1]:.17g} {hi[1]:.17g} "
+                 f"{lo[2]:.17g} {hi[2]:.17g} units box")
     for st in sorted(ins):
         if st > done:
             c.append(f"run             {st - done}")
             done = st
-        for x, u, r, mat in ins[st]:
-            c += [f"create_atoms    {nt + 1} single {x[0]:.17g} {x[1]:.17g} {x[2]:.17g} units box",
-                  f"group           new type {nt + 1}",
-                  f"set             group new diameter {2 * r:.17g}",
-                  f"set             group new density {scene.materials[mat].rho:.17g}",
-                  f"velocity        new set {u[0]:.17g} {u[1]:.17g} {u[2]:.17g} units box",
+        for x, u, r, mat, s, k in ins[st]:
+            seed = 1 + (scene.seed * 1000003 + s * 7919 + k) % 900000000
+            if isinstance(scene.sources[s]["velocity"], str):
+                vel = "v_ux v_uy v_uz" if scene.flow else "0 0 0"
+            else:
+                vel = f"{u[0]:.17g} {u[1]:.17g} {u[2]:.17g}"
+            if version == "2021":
+                c += [f"create_atoms    {nt + 1} single {x[0]:.17g} {x[1]:.17g} {x[2]:.17g} units box",
+                      f"group           new type {nt + 1}", f"set             group new diameter {2 * r:.17g}",
+                      f"delete_atoms    overlap {r + rmax:.17g} new all compress no"]
+            else:
+                c += [f"create_atoms    {nt + 1} random 1 {seed} src{s} overlap {r + rmax:.17g} maxtry 50 units box",
+                      f"group           new type {nt + 1}", f"set             group new diameter {2 * r:.17g}"]
+            c += [f"set             group new density {scene.materials[mat].rho:.17g}",
+                  f"velocity        new set {vel} units box",
                   f"set             group new type {mat + 1}", "group           new clear"]
     if steps > done:
         c.append(f"run             {steps - done}")

@@ -19,6 +19,7 @@ from agglo.cli import main
 
 COAG2K = os.path.join(os.path.dirname(__file__), "data", "scene_coag2k.npz")   # shared/bench's COAG2K
 GENS = ("2021", "2025")
+DUMP = "dump.agglo"
 
 
 def _find(gen):
@@ -316,9 +317,10 @@ def test_import_round_trip(tmp_path, capsys):
 
 def test_plate_scene_on_two_ranks_imported(tmp_path, capsys):
     """The plate scene (stagnation flow, gravity, source, adhesive steel wall), shortened, on 2 ranks of the
-    current LAMMPS, imported: particles enter from the source at its rate, are carried to the plate by the
-    flow (they arrive at about 4 m/s and rebound in this short run), and every one is alive or counted as
-    escaped through the open sides."""
+    current LAMMPS, imported: particles enter from the source at its rate, none escapes in this short run
+    (the flow carries them about 4 um towards the plate), and none moves faster than the flow anywhere in the
+    domain (0.78 m/s at its corners): sources that placed spheres into each other shot them out at up to
+    11 m/s and lost half of them through the sides."""
     import tomllib
     from agglo.scene import Scene
     from coupling.lammps import export
@@ -342,7 +344,8 @@ def test_plate_scene_on_two_ranks_imported(tmp_path, capsys):
     assert s["particles_alive"] + s["escaped"] == s["particles_injected"]
     from agglo.output import read_h5
     h = read_h5(os.path.join(run, "timeseries.h5"))
-    assert min(float((fr["x"][:, 1] - fr["r"]).min()) for fr in h.values()) < 0.5e-6     # at the plate y = 0
+    assert s["escaped"] == 0
+    assert max(float(np.linalg.norm(fr["v"], axis=1).max()) for fr in h.values()) < 0.8
     assert os.path.getsize(os.path.join(run, "deposit.png")) > 0
     capsys.readouterr()
 
@@ -388,8 +391,8 @@ def test_lammps_2021_jkr_wall_gives_nan(tmp_path):
     out = str(tmp_path / "w")
     export(sc, out, version="2025")
     deck = open(os.path.join(out, "in.agglo")).read()
-    jkr = re.search(r"wall/gran/region granular (jkr \S+) \S+ (.*) region wall0", deck)
-    tsuji = deck.replace(jkr.group(0), f"wall/gran/region granular {jkr.group(1)} 0.6 {jkr.group(2)} region wall0")
+    jkr = re.search(r"wall/gran granular (jkr \S+) \S+ (.*) yplane 0 NULL", deck)
+    tsuji = deck.replace(jkr.group(0), f"wall/gran granular {jkr.group(1)} 0.6 {jkr.group(2)} yplane 0 NULL")
     open(os.path.join(out, "in.agglo"), "w").write(tsuji.replace("damping viscoelastic", "damping tsuji"))
     env = dict(os.environ, OMP_NUM_THREADS="1")
     p = subprocess.run([LMP["2021"], "-in", "in.agglo", "-log", "none"], cwd=out, capture_output=True, text=True,
@@ -428,37 +431,124 @@ def test_brownian_equipartition_in_lammps(gen, ranks, tmp_path, capsys):
     assert ratio == pytest.approx(1.0, abs=0.06)
 
 
-def test_wall_damping_mapping_restitution(tmp_path, capsys):
-    """A 1 um sphere onto the plate scene's steel wall (its own material, break at the force minimum): e_n of
-    agglo's pair engine against LAMMPS 2025 (the wall's one coefficient set written as agglo's particle-wall
-    pair, damping matched at a0, the sticking regime): equal near the sticking speed, lower above (more
-    damping at the larger contact radius), never higher."""
-    import agglo
+def benchmark(name):
+    """A module of benchmarks/ (the single-impact and fibre comparisons live there, with their commands)."""
+    import importlib
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir, "benchmarks"))
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.pop(0)
+
+
+def _one_impact(tmp_path, name, v, theta, gen, damping=True, wall="plane", rolling=True):
+    W = benchmark("lammps_wall_impacts")
+    folder = tmp_path / name
+    folder.mkdir()
+    need(gen)
+    return W.impact_lammps(str(folder), LMP[gen], gen, v, theta, wall, damping, rolling)
+
+
+def _agglo_impact(v, theta, damping=True, rolling=True):
+    return benchmark("lammps_wall_impacts").impact_agglo(v, theta, damping, rolling)
+
+
+def test_wall_impacts_exact_on_2021(tmp_path, capsys):
+    """The wall model where an exact mapping exists: LAMMPS 2021 (tsuji = agglo's damping law, break at the force
+    minimum = agglo's break_at "pulloff_force") with the wall as a 1 mm steel sphere. A 1 um sphere of the plate
+    scene head-on and at 45 degrees, both sides of V_CN (0.246 m/s): the same outcome, e_n within 0.01 and e_t
+    within 0.02. Rolling and twisting off in both: LAMMPS mixes the sphere's rolling coefficients (written for
+    its own 1 mm radius) geometrically, 550 times agglo's wall damper, which makes the run unstable."""
+    need("2021")
+    rows = []
+    for v, th in ((0.2, 0), (0.3, 0), (1.0, 0), (0.3, 45), (1.0, 45)):
+        a = _agglo_impact(v, th, rolling=False)
+        b = _one_impact(tmp_path, f"s{v}_{th}", v, th, "2021", wall="sphere", rolling=False)
+        rows.append((v, th, a, b))
+    with capsys.disabled():
+        print("\n  1 um on steel, agglo (break at F_min) vs LAMMPS 2021 (wall as a 1 mm sphere): " + "; ".join(
+            f"{v} m/s {th} deg e_n {a[0]:.4f}/{b[0]:.4f} e_t {a[1] if a[1] is None else round(a[1], 4)}/"
+            f"{b[1] if b[1] is None else round(b[1], 4)}" for v, th, a, b in rows))
+    for v, th, a, b in rows:
+        assert a[2] == b[2], (v, th, a, b)
+        assert abs(a[0] - b[0]) < 0.01, (v, th, a, b)
+        if th and not a[2]:
+            assert abs(a[1] - b[1]) < 0.02, (v, th, a, b)
+
+
+def test_wall_impacts_2025(tmp_path, capsys):
+    """LAMMPS 2025's exported wall (fix wall/gran yplane) against agglo (break at the force minimum): undamped, the
+    JKR hysteresis alone, e_n within 0.005 (measured 0.9585 against 0.9590 at 0.3 m/s); damped (viscoelastic matched
+    at a0): within 0.03 near the sticking speed, lower above (measured 0.300/0.313 at 0.3 m/s, 0.564/0.607 at 1 m/s),
+    the same outcome at 45 degrees. And why the exporter avoids fix wall/gran/region: there the undamped sphere
+    leaves with all its energy (e_n 1.000; LAMMPS 2025 lets go where the surfaces part)."""
+    need("2025")
+    rows = []
+    for v, th, damp in ((0.3, 0, False), (1.0, 0, False), (0.3, 0, True), (0.5, 0, True), (1.0, 0, True),
+                        (0.3, 45, True), (1.0, 45, True)):
+        rows.append((v, th, damp, _agglo_impact(v, th, damp), _one_impact(tmp_path, f"p{v}{th}{damp}", v, th, "2025",
+                                                                            damping=damp)))
+    reg = _one_impact(tmp_path, "region", 0.3, 0, "2025", damping=False, wall="region")
+    with capsys.disabled():
+        print("\n  1 um on steel, agglo vs LAMMPS 2025 fix wall/gran: " + "; ".join(
+            f"{v} m/s {th} deg{'' if d else ' undamped'} e_n {a[0]:.4f}/{b[0]:.4f}" for v, th, d, a, b in rows)
+            + f"; fix wall/gran/region undamped 0.3 m/s e_n {reg[0]:.4f}")
+    for v, th, damp, a, b in rows:
+        assert a[2] == b[2], (v, th, a, b)
+        if not damp:
+            assert abs(a[0] - b[0]) < 0.005, (v, a, b)
+        elif not a[2]:
+            assert -0.06 < b[0] - a[0] < (0.03 if v <= 0.5 else 0.0), (v, th, a, b)
+    assert reg[0] > 0.99 > rows[0][3][0] + 0.02
+
+
+# ---------------------------------------------------------------------- the fibre scene, both codes
+def test_fibre_capture_on_two_ranks(tmp_path, capsys):
+    """The fibre scene in the LAMMPS-compatible mode (break at the force minimum), a short slice (16 particles
+    entering 10 um upstream of the fibre, 20 us), run by agglo and by LAMMPS 2025 on 2 ranks, each through its
+    summary (LAMMPS's imported): the same particles injected, every one deposited, escaped or airborne, and
+    LAMMPS capturing no more than agglo beyond two combined binomial errors. Not equality: the fibre needs
+    fix wall/gran/region, which in LAMMPS 2025 drops JKR's hysteresis (test_wall_impacts_2025), so fewer
+    spheres stick to it (measured here 2/16 against 6/16; the full scene, 120 particles, in
+    benchmarks/lammps_fibre.py and docs/reports/lammps_fibre.txt)."""
+    need("2025", 2)
+    F = benchmark("lammps_fibre")
+    d = F.compatible_scene(16)
+    src = d["sources"][0]
+    src["region"]["lo"][0] = src["region"]["hi"][0] = -15e-6
+    d["stop"]["time"] = 16 / src["rate"] + 2e-5
+    a = F.run_agglo(d, str(tmp_path / "agglo"))
+    b = F.run_lammps(d, str(tmp_path / "lmp"), str(tmp_path / "run"), 2, LMP["2025"])
+    ea, sa = F.binomial(a["deposited"], a["particles_injected"])
+    eb, sb = F.binomial(b["deposited"], b["particles_injected"])
+    with capsys.disabled():
+        print(f"\n  fibre slice, 16 particles: agglo {a['deposited']}/{a['particles_injected']}, LAMMPS 2025 on 2 ranks "
+              f"{b['deposited']}/{b['particles_injected']} (escaped {a['escaped']} / {b['escaped']})")
+    assert a["particles_injected"] == b["particles_injected"] == 16
+    for s in (a, b):
+        assert s["particles_alive"] + s["escaped"] == 16 and s["deposited"] <= s["particles_alive"]
+    assert eb <= ea + 2 * math.hypot(sa, sb)
+
+
+@pytest.mark.parametrize("gen", GENS)
+def test_sources_never_place_spheres_into_each_other(gen, tmp_path):
+    """Ten 1 um spheres from a 2 um source cube, 10 ns apart (they move 0.1 nm in between): 2025 redraws
+    (create_atoms random ... overlap), 2021 drops an overlapping newcomer; either way no two spheres ever
+    overlap by more than a JKR contact does (centres >= 1.99 um), and at least one is placed."""
     from agglo.scene import Scene
     from coupling.lammps import export
     from coupling.lammps_import import read_dump
-    need("2025")
-    steel = dict(E=2e11, nu=0.29, rho=7800.0, gamma=0.03)
-    rows = []
-    for v in (0.5, 1.0, 2.0, 4.0):
-        e_ag = agglo.collide(r1=1e-6, r2="wall", wall_material=agglo.Material(**steel), v=v, theta=0,
-                             break_at="pulloff_force").e_n
-        sc = Scene({"scene": {"name": "w", "dt": 2e-11},
-                    "domain": {"lo": [-5e-6, -1e-6, -5e-6], "hi": [5e-6, 2e-5, 5e-6], "periodic": [True, False, True],
-                               "outflow": False},
-                    "materials": [{"name": "p"}, dict(steel, name="steel")], "models": {"break_at": "pulloff_force"},
-                    "walls": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0], "material": "steel"}],
-                    "particles": [{"positions": [[0, 1.002e-6, 0]], "radius": 1e-6, "velocity": [0, -v, 0],
-                                   "material": "p"}],
-                    "output": {"every": 20000}, "stop": {"steps": 20000}}, source=str(tmp_path / "w.toml"))
-        out = str(tmp_path / f"w{v}")
-        export(sc, out, version="2025")
-        run_deck(out, "2025")
-        e_l = float(read_dump(os.path.join(out, "dump.agglo"))[-1][1]["vy"][0]) / v
-        rows.append((v, e_ag, e_l))
-    with capsys.disabled():
-        print("\n  wall e_n (1 um on steel):  " + "; ".join(f"{v} m/s: agglo {a:.4f} LAMMPS 2025 {b:.4f}"
-                                                        for v, a, b in rows))
-    assert abs(rows[0][1] - rows[0][2]) < 0.03                   # 0.5 m/s
-    for v, a, b in rows:
-        assert -0.15 < b - a < 0.03
+    need(gen)
+    d = {"scene": {"name": "src", "dt": 1e-9, "seed": 3}, "domain": {"lo": [0, 0, 0], "hi": [2e-5] * 3,
+                                                                   "periodic": [True] * 3},
+         "sources": [{"region": {"lo": [5e-6] * 3, "hi": [7e-6] * 3}, "rate": 1e8, "count": 10,
+                      "size": {"dist": "mono", "radius": 1e-6}, "velocity": [0.01, 0, 0]}],
+         "output": {"every": 200}, "stop": {"steps": 3000}}
+    out = str(tmp_path / gen)
+    export(Scene(d, source=str(tmp_path / "s.toml")), out, version=gen)
+    n = int(re.search(r"NATOMS_END (\d+)", run_deck(out, gen)).group(1))
+    assert 1 <= n <= 10
+    for _, fr in read_dump(os.path.join(out, DUMP)):
+        x = np.column_stack([fr["x"], fr["y"], fr["z"]])
+        dist = np.linalg.norm(x[:, None] - x[None], axis=2) + np.eye(len(x))
+        assert dist.min() >= 1.99e-6
