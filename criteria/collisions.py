@@ -65,18 +65,27 @@ def _refuse(scene, key, value, why):
     raise InputError(f"{scene.src}: {key} = {value!r}: {why}")
 
 
+# contact sub-models that act only on established contacts (restructuring, break-up), which this model
+# leaves out: a scene's other choice is accepted and listed as not represented (the criterion keeps the
+# default DEM's fit); the others change the impact itself and are refused
+AFTER_CONTACT = ("rolling", "twisting", "break_at")
+
+
 def check(scene):
-    """Refuse scenes the criterion model cannot represent (one line naming file, key and value)."""
+    """Refuse scenes the criterion model cannot represent (one line naming file, key and value); returns
+    the accepted contact choices it does not represent (``models.KEY = VALUE`` strings)."""
     from agglo.contact import DEFAULT_SELECTION
-    if not scene.walls:
-        _refuse(scene, "walls", [], "collisions = \"criterion\" deposits on walls; free particle-particle "
-                "collisions (coagulation) are not modelled by it: use collisions = \"dem\"")
     models = scene.data.get("models", {})
     defaults = dict(DEFAULT_SELECTION, break_at="overlap", damping_mass="effective")
+    loose = []
     for key, val in models.items():
         if key != "collisions" and key in defaults and val != defaults[key]:
+            if key in AFTER_CONTACT:
+                loose.append(f"models.{key} = {val!r}")
+                continue
             _refuse(scene, f"models.{key}", val, f"the criterion was fitted against the default DEM "
                     f"({key} = {defaults[key]!r}); it does not represent this choice: use collisions = \"dem\"")
+    return loose
 
 
 def dem_dt(scene):
@@ -93,7 +102,7 @@ class DepositView:
         self.count = int(model.n_next[0])
         self.alive = (st == 1) | (st == 2)
         self.x, self.v, self.r = model.x, model.v, model.r
-        self.w = np.zeros_like(model.x)
+        self.w = model.W[model.bid]
         self.invm = 1.0 / model.m
         self.wgeom = model.wgeom
         sc = model.scene
@@ -118,7 +127,7 @@ class CriterionModel:
         from agglo.walls import PLANE
         from criteria.formula import coefficients, groups_of
         from criteria.kernel import FIBRE, GROUP_NAMES, SPHERE, WALL
-        check(scene)
+        self.not_represented = check(scene)
         self.scene, self.always_stick = scene, bool(always_stick)
         self.wgeom = np.array(scene.walls, np.float64).reshape(-1, 8)
         self.wmat = np.array(scene.wall_mats, np.int64)
@@ -151,6 +160,19 @@ class CriterionModel:
         self.glo, self.cell = scene.lo.astype(np.float64), L / self.nc
         self.head = -np.ones(int(self.nc.prod()), np.int64)
         self.nxt = -np.ones(N, np.int64)
+        self.tdep = np.zeros(N)
+        # rigid bodies (a free sphere or agglomerate, by the index of its first member): members, centre of
+        # mass, velocity, spin, inertia tensor (world frame), mass, member offsets from the centre
+        self.bid, self.mnext, self.nmem = np.arange(N), -np.ones(N, np.int64), np.ones(N, np.int64)
+        self.X, self.V, self.W, self.q = (np.zeros((N, 3)) for _ in range(4))
+        self.I, self.M = np.zeros((N, 3, 3)), self.m.copy()
+        # scratch of a step: the free members' grid, the flights, the pending events
+        self.fhead, self.fnext = -np.ones(int(self.nc.prod()), np.int64), -np.ones(N, np.int64)
+        self.fcells, self.nfc = np.zeros(N, np.int64), np.zeros(1, np.int64)
+        self.ch, self.chI, self.chR = np.zeros((N, 6, 3)), np.zeros((N, 3, 3)), np.zeros((N, 3, 3))
+        self.chs, self.xs, self.xe, self.xg = np.zeros((N, 3)), np.zeros((N, 3)), np.zeros((N, 3)), np.zeros((N, 3))
+        self.evt = np.full(N, 2.0)
+        self.evk, self.evp, self.evm, self.nev, self.mark = (np.zeros(N, np.int64) for _ in range(5))
         self.step = 0
         # the step from the forces
         has_drag = scene.flow is not None
@@ -230,13 +252,17 @@ class CriterionModel:
     def advance(self, nsteps):
         from criteria.collisions_kernel import advance
         sc = self.scene
+        self.mark[:] = 0
         self.step = advance(int(nsteps), self.step, self.h, self.t_inject, self.n_next, self.x, self.v, self.r,
-                            self.m, self.mat, self.state, self.free, self.nfree, self.head, self.nxt, self.glo,
-                            self.cell, self.nc, self.rdep, sc.periodic, sc.lo, sc.hi, sc.hi - sc.lo, sc.outflow,
-                            self.wgeom, self.wmat, self.flow, self.fp, self.grid, self.gas, self.gvec,
-                            self.has_drag, sc.finite_re and self.has_drag, sc.brownian and self.has_drag,
-                            sc.seed, self.gpart, self.gwall, self.coef, self.always_stick, self.ci, self.cj, self.ncon,
-                            self.counts)
+                            self.m, self.mat, self.state, self.free, self.nfree, self.head, self.nxt, self.tdep,
+                            self.fhead, self.fnext, self.fcells, self.nfc, self.glo, self.cell, self.nc, self.rdep,
+                            sc.periodic, sc.lo, sc.hi, sc.hi - sc.lo, sc.outflow, self.wgeom, self.wmat, self.flow,
+                            self.fp, self.grid, self.gas, self.gvec, self.has_drag, sc.finite_re and self.has_drag,
+                            sc.brownian and self.has_drag, sc.seed, self.gpart, self.gwall, self.coef,
+                            self.always_stick, self.ci, self.cj, self.ncon, self.counts,
+                            self.X, self.V, self.W, self.I, self.M, self.q, self.bid, self.mnext, self.nmem,
+                            self.ch, self.chI, self.chR, self.chs, self.xs, self.xe, self.xg, self.evt, self.evk,
+                            self.evp, self.evm, self.nev, self.mark)
 
     def exhausted(self):
         return self.n_next[0] >= len(self.r) and self.nfree[0] == 0
@@ -251,7 +277,7 @@ class CriterionModel:
                     sticks_on_deposit=int(c[K.C_STICK_PART]), rebounds=int(c[K.C_REBOUND]),
                     escaped=int(c[K.C_ESCAPED]), blocked_injections=int(c[K.C_BLOCKED]),
                     truncated_steps=int(c[K.C_TRUNCATED]), injected=int(c[K.C_INJECTED]),
-                    stuck_out_of_overlap=int(c[K.C_OVERLAP]))
+                    stuck_out_of_overlap=int(c[K.C_OVERLAP]), merges=int(c[K.C_MERGE]))
 
 
 class CriterionRun:
