@@ -280,11 +280,22 @@ class CriterionModel:
                     stuck_out_of_overlap=int(c[K.C_OVERLAP]), merges=int(c[K.C_MERGE]))
 
 
-class CriterionRun:
-    """The run loop of the criterion model: frames, progress, summary, using agglo's writers and analysis."""
+# the model's state between steps (what a checkpoint holds); the rest is rebuilt from the scene or each step
+STATE = ("x", "v", "state", "free", "nfree", "n_next", "head", "nxt", "tdep", "ci", "cj", "ncon", "counts", "rdep",
+         "bid", "mnext", "nmem", "X", "V", "W", "I", "M", "q")
+CHECKPOINT_VERSION = 1
 
-    def __init__(self, scene, out, progress=True, stream=sys.stderr, always_stick=False):
-        self.scene, self.out, self.progress, self.stream = scene, out, progress, stream
+
+class CriterionRun:
+    """The run loop of the criterion model: frames, progress, checkpoints, summary, using agglo's writers
+    and analysis. Checkpoints follow agglo.run: output.checkpoint_every (DEM steps, converted to this model's
+    steps) writes OUT/checkpoint.h5 atomically with the format version, the scene's physics (and this
+    model's step) and a SHA-256 of the rest; ``resume=True`` refuses, with one line, an unreadable file,
+    another version or model, a checksum mismatch, another physics, or a state of the wrong shapes, and
+    continues bit for bit."""
+
+    def __init__(self, scene, out, progress=True, stream=sys.stderr, always_stick=False, resume=False):
+        self.scene, self.out, self.progress, self.stream, self.resume = scene, out, progress, stream, resume
         self.wall0 = time.perf_counter()
         self.model = CriterionModel(scene, always_stick=always_stick)
         ddt = dem_dt(scene)
@@ -292,26 +303,52 @@ class CriterionRun:
         if scene.stop_steps is not None:
             self.t_end = min(self.t_end, scene.stop_steps * ddt)
         self.total = max(1, int(math.ceil(self.t_end / self.model.h * (1 - 1e-12))))
+        self.model.h = self.t_end / self.total          # a whole number of steps ends at the stop time
+        self.physics = dict(scene.physics(ddt), collisions="criterion", criterion_dt=self.model.h,
+                            always_stick=bool(always_stick))
+        if resume:          # refuse a damaged or foreign checkpoint before running anything
+            self._verified()
         every = max(1, int(round(max(scene.out_every * ddt, self.t_end / 50) / self.model.h)))
         self.every = every
         self.keep_every = max(every, int(math.ceil(self.total / FRAMES)))
+        self.ck_every = max(1, int(round(scene.checkpoint_every * ddt / self.model.h))) \
+            if scene.checkpoint_every else 0
         self.frames, self.series = [], []
         self.last_print = 0.0
         self.report = dict(scene=scene.name, collisions="criterion", dt=self.model.h, dt_from=self.model.h_from,
                            flow=scene.flow, walls=len(scene.walls), sources=len(scene.sources),
-                           capacity=len(self.model.r),
-                           ignored=[k for k, on in (("scene.dt (a DEM contact step)", scene.dt is not None),
-                                                    ("output.checkpoint_every (no checkpoints)",
-                                                     bool(scene.checkpoint_every))) if on])
+                           capacity=len(self.model.r), checkpoint_every_steps=self.ck_every,
+                           not_represented=self.model.not_represented,
+                           ignored=["scene.dt (a DEM contact step)"] if scene.dt is not None else [])
+
+    @property
+    def checkpoint_path(self):
+        return os.path.join(self.out, "checkpoint.h5")
 
     def injected(self):
         from criteria.collisions_kernel import C_INJECTED
         return int(self.model.counts[C_INJECTED])
 
     def run(self):
+        from agglo.errors import InputError
+        from agglo.io import LOCK_NAME, folder_lock
+        from agglo.run import OWN_PART
+        if os.path.isdir(self.out) and os.listdir(self.out) and not os.path.exists(os.path.join(self.out, LOCK_NAME)):
+            raise InputError(f"--out {self.out} holds files agglo did not write (no {LOCK_NAME}); choose a new or "
+                             "empty folder: a run never writes among a user's files")
+        with folder_lock(self.out):
+            for f in os.listdir(self.out):          # our own temporary files left by a killed run
+                if OWN_PART.match(f):
+                    os.remove(os.path.join(self.out, f))
+            if self.resume:
+                self._load()
+            return self._loop()
+
+    def _loop(self):
         m, sc = self.model, self.scene
-        os.makedirs(self.out, exist_ok=True)
-        self._frame()
+        if not self.resume:
+            self._frame()
+        nxt_of = lambda every: ((m.step // every) + 1) * every
         chunk, reason = 16, None
         while True:
             if m.step >= self.total:
@@ -320,17 +357,103 @@ class CriterionRun:
             if (sc.stop_injected or sc.stop_settled) and m.exhausted():
                 reason = "injected and settled" if sc.stop_injected else "settled"
                 break
-            nxt = min(((m.step // self.every) + 1) * self.every, self.total, m.step + chunk)
+            nxt = min(nxt_of(self.every), self.total, m.step + chunk,
+                      nxt_of(self.ck_every) if self.ck_every else self.total)
             t0 = time.perf_counter()
             m.advance(nxt - m.step)
             el = time.perf_counter() - t0
             chunk = int(min(max(1, chunk * (2 if el < 0.25 else 0.5 if el > 1.0 else 1)), 1 << 20))
             if m.step % self.every == 0:
                 self._frame()
+            if self.ck_every and m.step % self.ck_every == 0:
+                self._save()
             self._print()
         if self.frames[-1][0] != m.time:
             self._frame(force_keep=True)
+        elif self.series[-1]["step"] != m.step:         # the HDF5 series always ends with the final state
+            self._frame(force_keep=True, vtk=False)
         return self._finish(reason)
+
+    # ------------------------------------------------------------------ checkpoints
+    def _save(self):
+        import hashlib
+        import json
+        from agglo.output import write_h5
+        from agglo.run import checksum
+        m = self.model
+        phys = json.dumps(self.physics)
+        meta = dict(version=CHECKPOINT_VERSION, model="criterion", step=m.step, frames=json.dumps(self.frames),
+                    scene=self.scene.name, physics=phys, physics_sha256=hashlib.sha256(phys.encode()).hexdigest())
+        series = {f"series_{i:05d}": dict(fr, _attrs=dict(time=fr["time"], step=fr["step"])) for i, fr in
+                  enumerate(self.series)}
+        groups = dict(state=dict({k: getattr(m, k) for k in STATE}, _attrs=meta), **series)
+        meta["checksum"] = checksum(groups)
+        write_h5(self.checkpoint_path, groups)
+
+    def _refuse(self, msg):
+        from agglo.errors import InputError
+        raise InputError(f"--resume: {self.checkpoint_path}: {msg}")
+
+    def _verified(self):
+        """The checkpoint's groups, once it proved readable, complete, undamaged, of this model and physics,
+        and of this scene's shapes."""
+        import json
+        from agglo.output import read_h5
+        from agglo.run import checksum, first_difference
+        path = self.checkpoint_path
+        if not os.path.isfile(path):
+            self._refuse("no checkpoint (set output.checkpoint_every to write one)")
+        try:
+            d = read_h5(path)
+        except Exception as e:          # any damage: h5py/HDF5 raise OSError, KeyError, ValueError, ...
+            self._refuse(f"unreadable, truncated or not a checkpoint ({type(e).__name__}: "
+                         f"{' '.join(str(e).split())[:100]})")
+        st = d.get("state")
+        meta = dict(st.get("_attrs", {})) if isinstance(st, dict) else {}
+        if meta.get("model") != "criterion":
+            self._refuse("not a checkpoint of the criterion model (resume it with the collision model that "
+                         "wrote it)")
+        if meta.get("version") != CHECKPOINT_VERSION:
+            self._refuse(f"format version {meta.get('version')!r}; this agglo reads version {CHECKPOINT_VERSION} "
+                         "(rerun from the start)")
+        missing = [k for k in STATE if k not in st]
+        if missing:
+            self._refuse(f"incomplete: no {', '.join(missing)}")
+        if meta.pop("checksum", None) != checksum(d):
+            self._refuse("checksum mismatch: the file was changed or damaged after it was written")
+        try:
+            then = json.loads(meta["physics"])
+        except (KeyError, ValueError, TypeError):
+            self._refuse("no readable scene physics")
+        now = json.loads(json.dumps(self.physics))
+        if then != now:
+            where, a, b = first_difference(then, now)
+            self._refuse(f"written for another scene: {where} was {a!r}, the scene now gives {b!r} "
+                         "(resume needs the same physics; start a new run for the edited scene)")
+        m = self.model
+        for k in STATE:
+            want, got = getattr(m, k), np.asarray(st[k])
+            if got.shape != want.shape or got.dtype != want.dtype:
+                self._refuse(f"state fails its invariants: {k} is {got.dtype}{list(got.shape)}, the scene needs "
+                             f"{want.dtype}{list(want.shape)}")
+        step = meta.get("step")
+        if not isinstance(step, (int, np.integer)) or step < 0:
+            self._refuse(f"state fails its invariants: step {step!r}")
+        return d
+
+    def _load(self):
+        import json
+        d = self._verified()
+        st, m = d["state"], self.model
+        for k in STATE:
+            getattr(m, k)[...] = st[k]
+        m.step = int(st["_attrs"]["step"])
+        self.frames = [tuple(f) for f in json.loads(st["_attrs"]["frames"])]
+        self.series = []
+        for key in sorted(k for k in d if k.startswith("series_")):
+            fr = d[key]
+            at = fr.pop("_attrs")
+            self.series.append(dict(fr, time=float(at["time"]), step=int(at["step"])))
 
     def _print(self, force=False):
         if not self.progress:
@@ -349,7 +472,7 @@ class CriterionRun:
                           f"rebounds {c['rebounds']}  ETA {eta:6.1f} s   ")
         self.stream.flush()
 
-    def _frame(self, force_keep=False):
+    def _frame(self, force_keep=False, vtk=True):
         from agglo.analysis import analyse
         from agglo.output import write_pvd, write_vtu
         m, sc = self.model, self.scene
@@ -358,7 +481,7 @@ class CriterionRun:
         a = np.nonzero(v.alive)[0]
         k = len(self.frames)
         name = None
-        if sc.out_vtk:
+        if sc.out_vtk and vtk:
             lines = None
             if sc.out_contacts and len(v.pairs):
                 remap = -np.ones(v.N, np.int64)
@@ -369,7 +492,8 @@ class CriterionRun:
                 radius=m.r[a], velocity=m.v[a], spin=v.w[a], agglomerate_id=lab["agglomerate"][a],
                 coordination=lab["coordination"][a], deposited=lab["deposited"][a].astype(np.int64)), lines)
             write_pvd(os.path.join(self.out, "frames.pvd"), self.frames + [(m.time, name)])
-        self.frames.append((m.time, name))
+        if vtk:
+            self.frames.append((m.time, name))
         if force_keep or m.step % self.keep_every == 0:
             self.series.append(dict(time=m.time, step=m.step, id=a, x=m.x[a].copy(), v=m.v[a].copy(),
                                     w=v.w[a].copy(), r=m.r[a].copy(), rho=m.m[a] / (4 / 3 * np.pi * m.r[a] ** 3),
@@ -401,25 +525,22 @@ class CriterionRun:
         return summary
 
 
-def run(scene, out, progress=True, always_stick=False):
+def run(scene, out, progress=True, always_stick=False, resume=False):
     """Run a scene with the criterion model; returns the summary dict (also in OUT/summary.json)."""
-    return CriterionRun(scene, out, progress=progress, always_stick=always_stick).run()
+    return CriterionRun(scene, out, progress=progress, always_stick=always_stick, resume=resume).run()
 
 
 def run_cli(scene, args):
     """``agglo run SCENE --collisions criterion``: the selection line, the progress line, the summary."""
     import json
-    from agglo.errors import InputError
-    if args.resume:
-        raise InputError(f"{scene.src}: --resume: the criterion model writes no checkpoints (runs are minutes "
-                         f"long); run again without --resume")
-    r = CriterionRun(scene, args.out, progress=not args.quiet, always_stick=False)
+    r = CriterionRun(scene, args.out, progress=not args.quiet, always_stick=False, resume=args.resume)
     rep = r.report
     if not args.quiet:
         print(f"scene {rep['scene']}: collisions = criterion; dt = {rep['dt']:.3e} s ({STEP_FRACTION:g} x "
               f"{rep['dt_from']}); flow {rep['flow']}; {rep['walls']} wall(s), {rep['sources']} source(s), "
-              f"{rep['capacity']} particles" + (f"; not used: {', '.join(rep['ignored'])}" if rep['ignored'] else ""),
-              flush=True)
+              f"{rep['capacity']} particles" + (f"; not used: {', '.join(rep['ignored'])}" if rep['ignored'] else "")
+              + (f"; not represented (the default DEM's fit is used): {', '.join(rep['not_represented'])}"
+                 if rep['not_represented'] else ""), flush=True)
     s = r.run()
     if args.json:
         print(json.dumps(s, indent=2, default=str))

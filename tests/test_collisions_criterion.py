@@ -241,8 +241,8 @@ def run_cli(*args):
 
 
 @pytest.mark.parametrize("patch,needle", [
-    ({"models": {"rolling": "none"}}, "models.rolling = 'none'"),
-    ({"models": {"break_at": "pulloff_force"}}, "models.break_at = 'pulloff_force'"),
+    ({"models": {"damping": "none"}}, "models.damping = 'none'"),
+    ({"models": {"sliding": "none"}}, "models.sliding = 'none'"),
     ({"models": {"collisions": "lattice"}}, "models.collisions"),
 ])
 def test_bad_scene_for_the_criterion_model_one_line_exit_2(tmp_path, patch, needle):
@@ -260,13 +260,6 @@ def test_bad_scene_for_the_criterion_model_one_line_exit_2(tmp_path, patch, need
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0] and "bad.toml" in lines[0], p.stderr
     assert not out.exists()
-
-
-def test_coagulation_box_is_refused_with_one_line(tmp_path):
-    p = run_cli("run", str(ROOT / "examples/coagulation_box.toml"), "--collisions", "criterion", "--out", str(tmp_path / "o"))
-    assert p.returncode == 2
-    assert len(p.stderr.strip().splitlines()) == 1 and "coagulation" in p.stderr
-    assert not (tmp_path / "o").exists()
 
 
 def test_cli_flag_runs_the_plate_example_with_the_criterion(tmp_path):
@@ -296,3 +289,230 @@ def test_loading_examples_run_scaled_down(tmp_path, name):
     assert s["particles_injected"] == 400 and s["deposited"] > 0
     assert s["stopped_by"] == "injected and settled"
     assert s["deposited"] + s["escaped"] == 400
+
+
+# ----------------------------------------------------------------------------------- free bodies
+def free_scene(xs, vs, rs, periodic=False, L=20e-6, **extra):
+    """Free spheres of ash in a box without walls, flow or gravity (ballistic flight)."""
+    return scene([], [{"positions": [list(x)], "radius": r, "velocity": list(v), "material": "ash"}
+                      for x, v, r in zip(xs, vs, rs)], lo=(-L,) * 3, hi=(L,) * 3, periodic=(periodic,) * 3,
+                 **extra)
+
+
+def touch_time(x0, x1, v0, v1, reach):
+    """Earliest t with |x1 - x0 + (v1 - v0) t| = reach (solved here with numpy)."""
+    d, w = np.subtract(x1, x0), np.subtract(v1, v0)
+    return min(t for t in np.roots([w @ w, 2 * d @ w, d @ d - reach ** 2]).real if t > 0)
+
+
+def rot(wvec, t):
+    """Rotation matrix by |w| t about w (scipy)."""
+    from scipy.spatial.transform import Rotation
+    return Rotation.from_rotvec(np.asarray(wvec) * t).as_matrix()
+
+
+def sphere_inertia(m, r):
+    return 0.4 * m * r ** 2
+
+
+def test_two_free_spheres_meet_at_touch_and_merge_for_a_step_far_longer_than_the_approach():
+    """Two free spheres on an off-centre collision course, a step 1000x their approach time, hit-and-stick:
+    they merge at the touch point solved here, then fly as one rigid doublet whose centre of mass moves
+    uniformly and which spins at I^-1 L (I, L computed here from the touch geometry)."""
+    r0, r1 = 1.0e-6, 0.7e-6
+    x0, x1 = np.array([-4e-6, 0.5e-6, 0.1e-6]), np.array([3e-6, -0.4e-6, -0.2e-6])
+    v0, v1 = np.array([0.8, 0.0, 0.05]), np.array([-0.6, 0.1, 0.0])
+    m = CriterionModel(free_scene([x0, x1], [v0, v1], [r0, r1], L=1e-2), always_stick=True)
+    t = touch_time(x0, x1, v0, v1, r0 + r1)
+    m.h = 1000 * t
+    m.advance(1)
+    assert m.bid[0] == m.bid[1] and m.state[0] == m.state[1] == 1
+    assert m.event_counts()["merges"] == 1
+    np.testing.assert_allclose(np.linalg.norm(m.x[1] - m.x[0]), r0 + r1, rtol=1e-12)
+    ms = m.m
+    M = ms.sum()
+    p0, p1 = x0 + v0 * t, x1 + v1 * t                    # at touch
+    com = (ms[0] * p0 + ms[1] * p1) / M
+    V = (ms[0] * v0 + ms[1] * v1) / M
+    Lrel = sum(mk * np.cross(pk - com, vk - V) for mk, pk, vk in zip(ms, (p0, p1), (v0, v1)))
+    I = sum(mk * ((pk - com) @ (pk - com) * np.eye(3) - np.outer(pk - com, pk - com)) + sphere_inertia(mk, rk)
+            * np.eye(3) for mk, pk, rk in zip(ms, (p0, p1), (r0, r1)))
+    W = np.linalg.solve(I, Lrel)
+    R = rot(W, m.h - t)
+    com_end = com + V * (m.h - t)
+    np.testing.assert_allclose(m.x[0], com_end + R @ (p0 - com), rtol=1e-9, atol=1e-9 * r0)
+    np.testing.assert_allclose(m.x[1], com_end + R @ (p1 - com), rtol=1e-9, atol=1e-9 * r0)
+    np.testing.assert_allclose(m.W[0], W, rtol=1e-9)
+
+
+def test_merge_conserves_momentum_exactly_and_loses_the_rigid_merge_energy():
+    """Linear and angular momentum (orbital + spins, from the member spheres' positions, velocities and
+    spin, summed here) are conserved to round-off by the merge and by the free rotation of the doublet
+    afterwards; the kinetic energy just after the merge is that of a perfectly inelastic rigid merge,
+    1/2 P^2/M + 1/2 L_c I_c^-1 L_c about the centre of mass, computed here from the touch geometry."""
+    r0, r1 = 1.2e-6, 0.9e-6
+    x0, x1 = np.array([-3e-6, 0.8e-6, 0.0]), np.array([2e-6, -0.6e-6, 0.3e-6])
+    v0, v1 = np.array([1.0, 0.0, 0.0]), np.array([-0.5, 0.2, 0.0])
+    m = CriterionModel(free_scene([x0, x1], [v0, v1], [r0, r1], L=1e-2), always_stick=True)
+    ms, rs = m.m, m.r
+
+    def momenta():
+        P = (ms[:, None] * m.v).sum(0)
+        L = (ms[:, None] * np.cross(m.x, m.v)).sum(0) + ((0.4 * ms * rs ** 2)[:, None] * m.W[m.bid]).sum(0)
+        ke = 0.5 * (ms * (m.v ** 2).sum(1)).sum() + 0.5 * (0.4 * ms * rs ** 2 * (m.W[m.bid] ** 2).sum(1)).sum()
+        return P, L, ke
+
+    P0, L0, ke0 = momenta()
+    t = touch_time(x0, x1, v0, v1, r0 + r1)
+    m.h = t / 7.3
+    m.advance(8)                                       # the merge happens in the 8th step
+    assert m.bid[0] == m.bid[1]
+    P1, L1, ke1 = momenta()
+    np.testing.assert_allclose(P1, P0, rtol=1e-13, atol=1e-15 * np.abs(P0).max())
+    np.testing.assert_allclose(L1, L0, rtol=1e-12, atol=1e-12 * np.abs(L0).max())
+    p0, p1 = x0 + v0 * t, x1 + v1 * t
+    M = ms.sum()
+    com = (ms[0] * p0 + ms[1] * p1) / M
+    V = (ms[0] * v0 + ms[1] * v1) / M
+    Lc = sum(mk * np.cross(pk - com, vk - V) for mk, pk, vk in zip(ms, (p0, p1), (v0, v1)))
+    Ic = sum(mk * ((pk - com) @ (pk - com) * np.eye(3) - np.outer(pk - com, pk - com)) + sphere_inertia(mk, rk)
+             * np.eye(3) for mk, pk, rk in zip(ms, (p0, p1), rs))
+    ke_merge = 0.5 * M * V @ V + 0.5 * Lc @ np.linalg.solve(Ic, Lc)
+    assert ke1 < 0.9 * ke0
+    np.testing.assert_allclose(ke1, ke_merge, rtol=1e-9)
+    m.advance(200)                                     # free rotation of the doublet: L stays
+    P2, L2, _ = momenta()
+    np.testing.assert_allclose(P2, P0, rtol=1e-13, atol=1e-15 * np.abs(P0).max())
+    np.testing.assert_allclose(L2, L0, rtol=1e-12, atol=1e-12 * np.abs(L0).max())
+    np.testing.assert_allclose(np.linalg.norm(m.x[1] - m.x[0]), r0 + r1, rtol=1e-12)
+
+
+def test_rebound_between_free_spheres_gives_the_criterion_speeds():
+    """Two free spheres meet obliquely well above the pair's sticking velocity: the relative velocity of
+    their centres leaves with the criterion's outgoing speeds (criteria.outcome), the impulse J = mu dg
+    (mu the reduced mass, dg the change of the relative velocity) acts at the contact point, so each
+    sphere's velocity changes by +-J/m_k and its spin by (r_k n x J)/(2/5 m_k r_k^2); all worked out here."""
+    r0, r1 = 1.0e-6, 0.8e-6
+    vc = criteria.pair_groups(r0, r1, ash, ash)["v_cn0"]
+    x0, x1 = np.array([-4e-6, 0.6e-6, 0.0]), np.array([4e-6, -0.3e-6, 0.2e-6])
+    v0, v1 = np.array([3 * vc, 0.0, 0.0]), np.array([-2 * vc, 0.1 * vc, 0.0])
+    m = CriterionModel(free_scene([x0, x1], [v0, v1], [r0, r1], L=1e-2))
+    t = touch_time(x0, x1, v0, v1, r0 + r1)
+    m.h = 1.5 * t
+    m.advance(1)
+    p0, p1 = x0 + v0 * t, x1 + v1 * t
+    n = (p1 - p0) / np.linalg.norm(p1 - p0)
+    g = v0 - v1
+    vn = g @ n
+    gt = g - vn * n
+    stick, vn_out, vt_out = criteria.outcome(vn, np.linalg.norm(gt), r0, r1, ash, ash)
+    assert not stick and m.event_counts()["rebounds"] == 1 and m.bid[1] == 1
+    dg = -vn_out * n + vt_out * gt / np.linalg.norm(gt) - g
+    ms = m.m
+    J = ms[0] * ms[1] / ms.sum() * dg
+    u0, u1 = v0 + J / ms[0], v1 - J / ms[1]
+    np.testing.assert_allclose(m.v[0], u0, rtol=1e-10, atol=1e-12 * vc)
+    np.testing.assert_allclose(m.v[1], u1, rtol=1e-10, atol=1e-12 * vc)
+    np.testing.assert_allclose(m.W[0], np.cross(r0 * n, J) / sphere_inertia(ms[0], r0), rtol=1e-9)
+    np.testing.assert_allclose(m.W[1], np.cross(r1 * n, J) / sphere_inertia(ms[1], r1), rtol=1e-9)
+    np.testing.assert_allclose(m.x[0], p0 + u0 * (m.h - t), rtol=1e-9, atol=1e-9 * r0)
+    np.testing.assert_allclose(m.x[1], p1 + u1 * (m.h - t), rtol=1e-9, atol=1e-9 * r0)
+    assert np.linalg.norm(m.x[1] - m.x[0]) > r0 + r1
+
+
+def coag_scene(steps=60000, **output):
+    import tomllib
+    with open(ROOT / "examples/coagulation_box.toml", "rb") as f:
+        d = tomllib.load(f)
+    d["stop"] = {"steps": steps}
+    d["output"] = dict(dict(vtk=False, png=False, contacts=False), **output)
+    return d
+
+
+def test_coagulation_box_runs_and_its_agglomerates_are_rigid_and_never_overlap(tmp_path):
+    """The example's periodic box: free spheres collide, merge into rigid agglomerates seen by the size
+    analysis (through the bonds the merges record), bonded spheres stay exactly at touch while their
+    agglomerates rotate, no two bodies overlap; the same seed gives the same run."""
+    sc = Scene(coag_scene(), source=str(ROOT / "examples/coagulation_box.toml"))
+    a = run(sc, str(tmp_path / "a"), progress=False)
+    b = run(sc, str(tmp_path / "b"), progress=False)
+    for k in ("agglomerate_size_distribution", "events", "contacts", "time_s", "coordination_number_distribution"):
+        assert a[k] == b[k]
+    assert a["time_s"] == pytest.approx(60000 * 1e-9, rel=1e-12)
+    ev = a["events"]
+    assert ev["merges"] > 20 and ev["rebounds"] > 0 and a["contacts"] == ev["merges"]
+    sizes = {int(k): v for k, v in a["agglomerate_size_distribution"].items()}
+    assert sum(k * v for k, v in sizes.items()) == 400 and max(sizes) > 2
+    assert sum(sizes.values()) == 400 - ev["merges"]           # each merge joins two agglomerates
+    import h5py
+    with h5py.File(tmp_path / "a" / "timeseries.h5") as f:
+        last = f[sorted(f)[-1]]
+        x, r, agg = last["x"][()], last["r"][()], last["agglomerate"][()]
+    with h5py.File(tmp_path / "b" / "timeseries.h5") as f:
+        np.testing.assert_array_equal(f[sorted(f)[-1]]["x"][()], x)
+    Lb = sc.hi - sc.lo
+    d = x[:, None] - x[None]
+    d -= Lb * np.round(d / Lb)
+    gap = np.linalg.norm(d, axis=2) / (r[:, None] + r[None]) - 1
+    np.fill_diagonal(gap, np.inf)
+    other = agg[:, None] != agg[None]
+    assert gap[other].min() > -1e-9
+    # the bonds: one touching pair per merge, at touch to round-off
+    m = CriterionModel(sc)
+    m.h = a["dt"]
+    m.advance(a["steps"])                  # the same steps in one call: the same state
+    np.testing.assert_array_equal(m.x, x)
+    nc = int(m.ncon[0])
+    i, j = m.ci[:nc], m.cj[:nc]
+    dd = m.x[i] - m.x[j]
+    dd -= Lb * np.round(dd / Lb)
+    np.testing.assert_allclose(np.linalg.norm(dd, axis=1), m.r[i] + m.r[j], rtol=1e-9)
+
+
+def test_coagulation_box_cli_kill_and_resume_is_bit_for_bit(tmp_path):
+    """A criterion run killed (SIGKILL) between checkpoints and resumed with --resume ends with the state
+    of the uninterrupted run, bit for bit; a damaged checkpoint is refused with one line."""
+    import json
+    import shutil
+    import tomli_w
+    shutil.copy(ROOT / "examples/coag_init.npz", tmp_path / "coag_init.npz")
+    path = tmp_path / "coag.toml"
+    path.write_text(tomli_w.dumps(coag_scene(steps=120000, checkpoint_every=20000, every=10000)))
+    full = run_cli("run", str(path), "--collisions", "criterion", "--out", str(tmp_path / "full"), "--quiet")
+    assert full.returncode == 0, full.stderr
+    killer = tmp_path / "killer.py"
+    killer.write_text(
+        "import os, signal, sys\n"
+        "import criteria.collisions as C\n"
+        "from agglo.cli import main\n"
+        "adv = C.CriterionModel.advance\n"
+        "def advance(self, n):\n"
+        "    adv(self, n)\n"
+        "    if self.step > 40:\n"
+        "        os.kill(os.getpid(), signal.SIGKILL)\n"
+        "C.CriterionModel.advance = advance\n"
+        "sys.argv = ['agglo'] + sys.argv[1:]\n"
+        "main()\n")
+    out = tmp_path / "cut"
+    p = subprocess.run([sys.executable, str(killer), "run", str(path), "--collisions", "criterion", "--out",
+                        str(out), "--quiet"], capture_output=True, text=True, timeout=900)
+    assert p.returncode == -9, p.stderr
+    assert (out / "checkpoint.h5").exists() and not (out / "summary.json").exists()
+    res = run_cli("run", str(path), "--collisions", "criterion", "--out", str(out), "--quiet", "--resume")
+    assert res.returncode == 0, res.stderr
+    sa, sb = (json.loads((d / "summary.json").read_text()) for d in (tmp_path / "full", out))
+    for s in (sa, sb):
+        s.pop("wall_time_s")
+    assert sa == sb and sa["events"]["merges"] > 0
+    import h5py
+    with h5py.File(tmp_path / "full" / "timeseries.h5") as fa, h5py.File(out / "timeseries.h5") as fb:
+        assert sorted(fa) == sorted(fb)
+        for fr in fa:
+            for k in ("x", "v", "w", "agglomerate"):
+                np.testing.assert_array_equal(fa[fr][k][()], fb[fr][k][()])
+    # a flipped byte in the checkpoint: one line, exit 2
+    raw = bytearray((out / "checkpoint.h5").read_bytes())
+    raw[len(raw) // 2] ^= 0xFF
+    (out / "checkpoint.h5").write_bytes(bytes(raw))
+    bad = run_cli("run", str(path), "--collisions", "criterion", "--out", str(out), "--resume", "--quiet")
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "checkpoint" in bad.stderr
