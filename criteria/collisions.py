@@ -9,40 +9,57 @@ constant local flow; gravity; Brownian force) with a step set by those forces, n
 tau_min = m C_c/(6 pi mu r) of the smallest particle (the drag relaxation time, which also sets the
 Brownian velocity's correlation time), t_flow the flow's time scale (cylinder R_c/U, stagnation and
 shear 1/rate, grid spacing/|u|max); without drag h = STEP_FRACTION r_min / v_max. A contact is an event
-inside the step, found in closed form along the step's chord (criteria.collisions_kernel): the sphere is
-placed at touch (no tunnelling, no overlap) and the fitted criterion (criteria.kernel.outcome_scalar)
-decides from the radii, materials and the normal and tangential speeds at touch. A stick fixes the sphere
-where it touched (it joins the deposit); a rebound leaves with the criterion's e_n and e_t.
+inside the step, found in closed form along the steps' chords (criteria.collisions_kernel) and taken in
+time order: the bodies are placed at touch (no tunnelling, no overlap) and the fitted criterion
+(criteria.kernel.outcome_scalar) decides from the two touching spheres' radii and materials and the normal
+and tangential speeds of their centres' relative velocity (each centre moving with its body: V + W x q).
+A stick fixes the body where it touched (it joins the deposit) or, between two free bodies, merges them
+into one rigid agglomerate that conserves linear and angular momentum exactly (centre of mass, summed mass,
+inertia tensor of the union of spheres about it, 2/5 m r^2 + parallel axes, W = I^-1 L); the merge is
+recorded as a bond of the two touching spheres, which the agglomerate analysis reads. A rebound leaves
+with the criterion's e_n and e_t: an impulse at the contact point turns the relative velocity of the two
+centres into the criterion's outgoing one (linear and angular momentum conserved; a single sphere's
+velocity changes by J/m exactly and its spin takes the impulse's moment).
 
 Targets and the radii given to the criterion:
-- walls (plane, box, cylinder): the flat-wall criterion (r2 = inf, the wall's material). For a fibre the
-  curvature is not passed (the criterion's API takes a sphere or a wall); the full DEM uses
-  R = r R_c/(r + R_c) there, so for r = 0.8 um on a 5 um fibre the criterion sees a 14 % larger R.
+- walls (plane, box, cylinder): the flat-wall criterion (r2 = inf, the wall's material); a fibre gets the
+  criterion's fibre form with the cylinder's radius.
 - deposited spheres: the pair criterion with both radii and materials, the deposited sphere held at rest
   (the deposit is rigid: the wall carries the momentum).
+- another free sphere or agglomerate: the pair criterion with the two touching spheres' radii.
+
+Agglomerates (rigid bodies of touching spheres): drag = the sum of the member spheres' Stokes-Cunningham
+drag, M / tau = sum_k 6 pi mu r_k / C_c(r_k), with the gas velocity at the centre of mass, acting there
+(exact exponential step), no hydrodynamic shielding between the spheres and no Schiller-Naumann factor
+(finite_re acts on single spheres only); Brownian: the body's velocity gets the exact Ornstein-Uhlenbeck
+spread sqrt(kT/M (1 - exp(-2h/tau))) (no rotational Brownian motion); rotation: torque-free over the step
+(L = I W conserved while I turns with the body), then the members' drag against the spin, implicit:
+(I + h D) W' = I W, D = sum_k beta_k (|q_k|^2 1 - q_k q_k^T) + 8 pi mu r_k^3/C_c 1. A whole agglomerate
+sticks to a wall or deposit (all its spheres become deposited) or rebounds from it as a rigid body.
 
 Left out, and why:
-- free particle-particle collisions (coagulation, and two free particles meeting in flight): free
-  particles do not see each other; a scene without walls (a coagulation box) is refused rather than run
-  wrongly. A free sphere that is inside another one when that one deposits is pushed out to touch (deepest
-  overlap first) and stuck there, as if it had met it (counted in the summary as
-  ``events.stuck_out_of_overlap``: 29 of 63 deposited on the demo's fibre, where rebounding particles
-  crowd in front of the fibre; 1.8 % on examples/plate_loading.toml); the push may leave a residual
-  overlap of a few per cent of a radius with a third sphere. Merging free agglomerates as rigid bodies
-  (linear and angular momentum conserved) is the next step.
+- restructuring of the deposit or of an agglomerate by later impacts, rolling or sliding of a stuck sphere
+  along the wall or the deposit: a stuck sphere never moves again (the criterion says whether it sticks,
+  not what the contact does afterwards). Porosity and coordination are therefore those of hit-and-stick
+  growth. For the same reason the DEM keys that act only on established contacts (models.rolling,
+  twisting, break_at) are accepted with another value and listed as not represented (the criterion keeps
+  the default DEM's fit): the coagulation example sets rolling = "none", break_at = "pulloff_force".
+- hydrodynamic shielding: the flow is the scene's flow past the bare wall; the deposit does not change it,
+  and an agglomerate's spheres feel the gas independently.
+- the spin of a single sphere does not enter the criterion (it was fitted on the centres' velocities).
+- the members of a rotating agglomerate move along straight chords within a step (their arcs differ by
+  O((W h)^2) of their distance from the centre): a touch is placed exactly, a member found inside a
+  deposited sphere is pushed out to touch and stuck (``events.stuck_out_of_overlap``).
 - a touch with no normal approach speed at the touch point (the chord approaches while the velocity
   there has turned away) is a stick: it lies below any sticking velocity.
-- restructuring of the deposit by later impacts, rolling or sliding of a stuck sphere along the wall or
-  the deposit: a stuck sphere never moves again (the criterion says whether it sticks, not what the
-  contact does afterwards). Porosity and coordination are therefore those of hit-and-stick growth.
-- hydrodynamic shielding: the flow is the scene's flow past the bare wall; the deposit does not change it.
 - energy budget: there is no contact energy to tally (the criterion has no contact phase).
-- checkpoints: a criterion run is minutes long, so none are written; ``--resume`` is refused.
-The contact sub-model keys of ``[models]`` (damping, sliding, rolling, twisting, break_at, damping_mass)
-name the DEM that the criterion was fitted against: the defaults are accepted, any other value is refused
-(the fit does not represent it). ``scene.dt`` and ``scene.steps_per_period`` are DEM contact steps: not
-used here (said in the printed selection). ``stop.steps`` and ``output.every`` count DEM steps and are
-converted to physical time with the DEM step of the scene.
+The contact sub-model keys of ``[models]`` that change the impact (damping, sliding, damping_mass) name
+the DEM that the criterion was fitted against: the defaults are accepted, any other value is refused (the
+fit does not represent it). ``scene.dt`` and ``scene.steps_per_period`` are DEM contact steps: not used
+here (said in the printed selection). ``stop.steps``, ``output.every`` and ``output.checkpoint_every``
+count DEM steps and are converted to physical time with the DEM step of the scene; the step h is then
+shortened so that a whole number of steps ends at the stop time. Checkpoints and ``--resume``: see
+:class:`CriterionRun`.
 
 Outputs and analysis are the DEM run's (agglo.output, agglo.analysis), through a view of this model's
 state with the same attribute names as the engine's ``System``.

@@ -1,5 +1,6 @@
 """numba kernels of the criterion collision model (criteria.collisions): free flight under the scene's
-forces, swept-sphere contact events against walls and deposited spheres, the criterion at each event.
+forces, swept-sphere contact events against walls, deposited spheres and other free bodies, the criterion
+at each event, rigid-body merges and rebounds.
 
 Free flight over a step h with the local gas velocity u (taken at the start of the step and held
 constant), gravity g and the Stokes-Cunningham relaxation time tau = m C_c / (6 pi mu r) (agglo.fluid)::
@@ -14,14 +15,19 @@ Ornstein-Uhlenbeck process gets its exact conditional spread, sqrt(kT/m (1 - E^2
 (Uhlenbeck & Ornstein 1930); the position follows the velocity (first order in h/tau). Without drag the
 flight is ballistic, x(h) = x0 + v0 h + g h^2/2.
 
-Contact events: the sphere moves along the straight chord x0 -> x(h) of the step. The first touch on that
-chord with a wall (plane, cylinder) or a deposited sphere is found in closed form (a linear equation for a
-plane, the smaller root of a quadratic for a cylinder or a sphere), only for an approaching pair, so
-nothing tunnels and nothing overlaps: the sphere is placed at touch. The criterion
-(criteria.kernel.outcome_scalar) decides with the two radii, the two materials and the normal and
-tangential speeds at touch; a stick fixes the sphere there (a deposit), a rebound leaves with the
-criterion's outgoing speeds, and the rest of the step is flown from the touch point (at most MAX_EVENTS
-events per step; the rest of a step with more is dropped and counted).
+Bodies: a free sphere or a rigid agglomerate, by the index of its first member (bid, mnext list),
+with centre of mass X, velocity V, spin W, inertia tensor I (world frame), mass M, member offsets q. In a
+step each free body flies from X, V (the exact flight above for its centre, its rotation by W h); each
+member moves along the straight chord from its start to its end position. Events are found in closed
+form on these chords, against walls (a linear equation for a plane, the smaller root of a quadratic for a
+cylinder), deposited spheres (a quadratic; a sphere deposited during the step is there from its deposit
+time on) and the members of other free bodies (the relative position of two members is linear in time:
+the smaller root of a quadratic), only for approaching pairs, so nothing tunnels. The events are taken
+in time order: the body (bodies) of the earliest is moved to its time on its flight, placed exactly at
+touch, the criterion (criteria.kernel.outcome_scalar) decides, the body flies the rest of the step anew,
+and the events of the bodies it may have changed (its partners, its neighbours in the grid of free
+members) are found again. At most MAX_EVENTS events per body and step: past them the rest of the body's
+step is dropped (counted as truncated).
 
 Deposited spheres are held in a linked-cell grid (head/next arrays, insertion in O(1)); cell edges divide
 the domain exactly on every axis (a periodic image falls in the same cell); the search reach grows with
@@ -60,9 +66,9 @@ def sweep_plane(wg, x0, dx, r):
 @njit(cache=True)
 def sweep_quadratic(q0, dq, reach):
     """First s in [0, 1] with |q0 + s dq| = reach for an approaching pair, or 2; -1 for a pair that already
-    overlaps (a free sphere that was inside another one when that one deposited: free spheres do not see
-    each other). Such a sphere is put at touch along the centre line and stuck there (it would have met the
-    other one earlier; push_out resolves several overlaps): counted as an overlap event."""
+    overlaps (a member of a rotating agglomerate whose chord cut into a deposited sphere). Such a sphere is
+    put at touch along the centre line and stuck there (push_out resolves several overlaps): counted as an
+    overlap event."""
     A = dq[0] * dq[0] + dq[1] * dq[1] + dq[2] * dq[2]
     B = q0[0] * dq[0] + q0[1] * dq[1] + q0[2] * dq[2]
     C = q0[0] * q0[0] + q0[1] * q0[1] + q0[2] * q0[2] - reach * reach
@@ -819,7 +825,7 @@ def advance(nsteps, step, h, t_inject, n_next, x, v, r, m, mat, state, free, nfr
                     state[k] = ESCAPED
                 k = mnext[k]
             if gone:
-                counts[C_ESCAPED] += 1
+                counts[C_ESCAPED] += nmem[b]          # spheres
             else:
                 free[k_f] = b                 # the free list keeps its order (deterministic)
                 k_f += 1

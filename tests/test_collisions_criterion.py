@@ -228,8 +228,8 @@ def test_deterministic_and_fibre_scene_runs(tmp_path):
     d[..., 2] -= 10e-6 * np.round(d[..., 2] / 10e-6)            # z is periodic (10 um)
     dd = np.linalg.norm(d, axis=2) - r[:, None] - r[None]
     np.fill_diagonal(dd, np.inf)
-    # spheres met along their paths are placed at touch; a free sphere found inside one that deposited
-    # (free spheres pass through each other) is pushed out, leaving at most a small residual overlap
+    # spheres met along their paths are placed at touch; a member of a rotating agglomerate whose chord cut
+    # into a deposited sphere is pushed out, leaving at most a small residual overlap
     assert dd.min() > -0.05 * r.min()
     assert (dd < -1e-12 * r.min()).sum() <= 2 * a["events"]["stuck_out_of_overlap"]
     for name in ("deposit.png", "frames.pvd", "summary.json"):
@@ -516,3 +516,56 @@ def test_coagulation_box_cli_kill_and_resume_is_bit_for_bit(tmp_path):
     (out / "checkpoint.h5").write_bytes(bytes(raw))
     bad = run_cli("run", str(path), "--collisions", "criterion", "--out", str(out), "--resume", "--quiet")
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "checkpoint" in bad.stderr
+
+
+def test_agglomerate_rebounds_from_a_wall_as_a_rigid_body():
+    """Two spheres merge gently into a doublet, which then hits a tilted plate above the sticking velocity
+    with one sphere: the touching sphere's centre leaves with the criterion's outgoing speeds and the
+    impulse J at the contact point (K J = dg, K = 1/M - [q]x I^-1 [q + r n]x, worked out here with the
+    doublet's inertia computed here) gives the body's velocity V + J/M and angular momentum (q + r n) x J
+    about its centre of mass."""
+    r0 = 1e-6
+    a = 0.2
+    nrm = np.array([np.sin(a), np.cos(a), 0.0])
+    v = 3 * v0_wall()
+    eps = 1e-8
+    xs = [np.array([-r0 - eps, 6e-6, 0.0]), np.array([r0 + eps, 6e-6, 0.0])]
+    vs = [np.array([0.005, -v, 0.0]), np.array([-0.005, -v, 0.0])]
+    sc = scene([{"type": "plane", "point": [0, 0, 0], "normal": nrm.tolist(), "material": "steel"}],
+               [{"positions": [x.tolist()], "radius": r0, "velocity": u.tolist(), "material": "ash"}
+                for x, u in zip(xs, vs)])
+    m = CriterionModel(sc)
+    m.h = 4 * eps / 0.01
+    m.advance(1)
+    assert m.bid[1] == 0 and m.event_counts()["merges"] == 1
+    V = m.V[0].copy()
+    np.testing.assert_allclose(V, [0, -v, 0], rtol=1e-12, atol=1e-12 * v)
+    assert np.abs(m.W[0]).max() * m.h < 1e-9
+    dist = m.x @ nrm - r0
+    k = int(np.argmin(dist))
+    m.h = 1.05 * dist[k] / (-(V @ nrm))
+    m.advance(1)
+    assert m.event_counts()["rebounds"] == 1 and m.state[0] == 1
+    n = -nrm
+    vn = V @ n
+    stick, vn_out, vt_out = criteria.outcome(vn, np.linalg.norm(V - vn * n), r0, "wall", ash, steel)
+    assert not stick
+    g1 = -vn_out * n + vt_out * (V - vn * n) / np.linalg.norm(V - vn * n)
+    X = m.x.mean(0)                                 # two equal spheres: the centre of mass
+    q = m.x[k] - X
+    mk = m.m[0]
+    M = 2 * mk
+    # the doublet's inertia, and the arm, at the touch (the body turned by W dt after it: small)
+    t_after = m.h - dist[k] / (-(V @ nrm))
+    Wm = m.W[0]
+    from scipy.spatial.transform import Rotation
+    back = Rotation.from_rotvec(-Wm * t_after).as_matrix()     # undo the (tiny) rotation after the touch
+    qt = back @ q
+    I = sum(mk * (qq @ qq * np.eye(3) - np.outer(qq, qq)) + sphere_inertia(mk, r0) * np.eye(3) for qq in (qt, -qt))
+    arm = qt + r0 * n
+    cx = lambda u: np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]])
+    K = np.eye(3) / M - cx(qt) @ np.linalg.solve(I, cx(arm))
+    J = np.linalg.solve(K, g1 - V)
+    np.testing.assert_allclose(m.V[0], V + J / M, rtol=1e-9, atol=1e-9 * v)
+    Lm = sum(mk * np.cross(xk - X, vk - m.V[0]) for xk, vk in zip(m.x, m.v)) + 2 * sphere_inertia(mk, r0) * Wm
+    np.testing.assert_allclose(Lm, np.cross(arm, J), rtol=1e-6, atol=1e-9 * np.abs(np.cross(arm, J)).max())
