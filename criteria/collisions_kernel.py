@@ -212,7 +212,7 @@ def rotate_inertia(R, I0, I1):
 
 
 @njit(cache=True)
-def body_tau(b, bid, mnext, r, M, gas, has_drag, finite_re, speed):
+def body_tau(b, mnext, r, M, gas, has_drag, finite_re, speed):
     """Drag relaxation time of body b: M / sum_k 6 pi mu r_k / C_c(r_k) over its member spheres (no
     shielding); a single sphere with finite_re gets the Schiller-Naumann factor at its slip speed."""
     if not has_drag:
@@ -240,7 +240,7 @@ def start_flight(b, s, step, h, X, V, W, I, q, bid, mnext, r, M, gas, has_drag, 
     hs = (1.0 - s) * h
     flow(X[b], fp, grid, u)
     du = math.sqrt((u[0] - V[b, 0]) ** 2 + (u[1] - V[b, 1]) ** 2 + (u[2] - V[b, 2]) ** 2)
-    tau = body_tau(b, bid, mnext, r, M, gas, has_drag, finite_re, du)
+    tau = body_tau(b, mnext, r, M, gas, has_drag, finite_re, du)
     flight(X[b], V[b], tau, M[b], hs, u, gvec, gas[3], brownian and has_drag, seed, step,
            b * (MAX_EVENTS + 2) + min(nev[b], MAX_EVENTS + 1), x1, v1)
     for k in range(3):
@@ -421,8 +421,8 @@ def sweep_deposit(k, b, step, chs, xs, xe, x, r, tdep, head, nxt, glo, cell, nc,
 def find_event(b, step, chs, xs, xe, x, r, bid, mnext, state, tdep, head, nxt, fhead, fnext, glo, cell, nc,
                periodic, Lb, rdep, rmax, cmax, wgeom, evt, evk, evp, evm, p, pc, d0, dq, q0, best_j):
     """The earliest event of body b in the rest of its flight: evt (fraction of the step, 2 for none), evk
-    (EV_WALL, EV_DEPOSIT, EV_FREE; EV_WALL_OVERLAP, EV_OVERLAP: found inside a fibre, a deposited sphere), evp (wall, deposited
-    sphere, or the other body's member), evm (b's member)."""
+    (EV_WALL, EV_DEPOSIT, EV_FREE; EV_WALL_OVERLAP, EV_OVERLAP: found inside a fibre, a deposited sphere),
+    evp (wall, deposited sphere, or the other body's member), evm (b's member)."""
     best, kind, part, own = 2.0, 0, -1, -1
     s0 = chs[b, 0]
     k = b
@@ -519,28 +519,28 @@ def merge(A, C, X, V, W, I, M, q, bid, mnext, nmem, periodic, Lb, L, In, d, tmp)
 
 
 @njit(cache=True)
-def rebound(A, C, a, c, n, ra, rc, vn, gvec_t, vn_out, vt_out, X, V, W, I, M, q, J, K, arm, tmp, tmp2, dg):
+def rebound(A, C, a, c, n, ra, rc, vn, gt, vn_out, vt_out, V, W, I, M, q, J, K, arm, tmp, tmp2, dg):
     """Impulse J at the contact point (on A; -J on C, C < 0 for a wall or a deposit, which does not move)
     that turns the relative velocity of the two touching spheres' centres, g = v_a - v_c (each centre's
     velocity V + W x q of its body), into -vn_out n + vt_out t (the criterion's outgoing speeds, t the
     incoming tangential direction). dg = K J with K = (1/M_A + 1/M_C) 1 - [q_a]x I_A^-1 [q_a + r_a n]x -
     [q_c]x I_C^-1 [q_c - r_c n]x; linear and angular momentum of the two bodies are conserved."""
-    vt = math.sqrt(gvec_t[0] ** 2 + gvec_t[1] ** 2 + gvec_t[2] ** 2)
+    vt = math.sqrt(gt[0] ** 2 + gt[1] ** 2 + gt[2] ** 2)
     f = vt_out / vt if vt > 0.0 else 0.0
     for k in range(3):
-        dg[k] = -vn_out * n[k] + f * gvec_t[k] - (vn * n[k] + gvec_t[k])
+        dg[k] = -vn_out * n[k] + f * gt[k] - (vn * n[k] + gt[k])
     for col in range(3):
         for k in range(3):
             J[k] = 1.0 if k == col else 0.0
-        response(A, C, a, c, n, ra, rc, X, V, W, I, M, q, J, arm, tmp, tmp2, False)
+        response(A, C, a, c, n, ra, rc, V, W, I, M, q, J, arm, tmp, tmp2, False)
         for k in range(3):
             K[k, col] = tmp2[k]
     solve3(K, dg, J)
-    response(A, C, a, c, n, ra, rc, X, V, W, I, M, q, J, arm, tmp, tmp2, True)
+    response(A, C, a, c, n, ra, rc, V, W, I, M, q, J, arm, tmp, tmp2, True)
 
 
 @njit(cache=True)
-def response(A, C, a, c, n, ra, rc, X, V, W, I, M, q, J, arm, tmp, out, apply):
+def response(A, C, a, c, n, ra, rc, V, W, I, M, q, J, arm, tmp, out, apply):
     """out = change of v_a - v_c caused by the impulse J at the contact point; apply=True applies it."""
     for k in range(3):
         out[k] = 0.0
@@ -562,8 +562,8 @@ def response(A, C, a, c, n, ra, rc, X, V, W, I, M, q, J, arm, tmp, out, apply):
 
 @njit(cache=True)
 def advance(nsteps, step, h, t_inject, n_next, x, v, r, m, mat, state, free, nfree, head, nxt, tdep, fhead, fnext,
-            fcells, nfc, glo, cell, nc, rdep, periodic, lo, hi, Lb, outflow, wgeom, wmat, flow, fp, grid, gas, gvec, has_drag,
-            finite_re, brownian, seed, gpart, gwall, coef, always_stick, ci, cj, ncon, counts,
+            fcells, nfc, glo, cell, nc, rdep, periodic, lo, hi, Lb, outflow, wgeom, wmat, flow, fp, grid, gas, gvec,
+            has_drag, finite_re, brownian, seed, gpart, gwall, coef, always_stick, ci, cj, ncon, counts,
             X, V, W, I, M, q, bid, mnext, nmem, ch, chI, chR, chs, xs, xe, xg, evt, evk, evp, evm, nev, mark):
     """Advance nsteps steps of length h from step number `step` (see the module docstring). Particles
     n_next[0].. are injected when the time reaches t_inject (one inside a deposited sphere is counted as
@@ -744,7 +744,7 @@ def advance(nsteps, step, h, t_inject, n_next, x, v, r, m, mat, state, free, nfr
                     nb = -1
             else:
                 counts[C_REBOUND] += 1
-                rebound(b, C, a, part, n, r[a], r2 if C >= 0 else 0.0, vn, gt, vn_out, vt_out, X, V, W, I, M, q,
+                rebound(b, C, a, part, n, r[a], r2 if C >= 0 else 0.0, vn, gt, vn_out, vt_out, V, W, I, M, q,
                         Jv, K, arm, tmp, tmp2, d0)
             # new flights from s for the bodies that changed; then the events that may have changed
             for B in (nb, C if not stick else -1):
