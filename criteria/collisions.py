@@ -49,7 +49,10 @@ Left out, and why:
 - the spin of a single sphere does not enter the criterion (it was fitted on the centres' velocities).
 - the members of a rotating agglomerate move along straight chords within a step (their arcs differ by
   O((W h)^2) of their distance from the centre): a touch is placed exactly, a member found inside a
-  deposited sphere is pushed out to touch and stuck (``events.stuck_out_of_overlap``).
+  deposited sphere is pushed out to touch and stuck (``events.stuck_out_of_overlap``), one found inside
+  another free body meets it at once (placed at touch). The step is not shortened for a fast spin (an
+  agglomerate that rebounds can turn by about a radian per step: 753 overlaps resolved so among 100000
+  particles of examples/plate_loading.toml); sub-stepping such flights is the next step.
 - a touch with no normal approach speed at the touch point (the chord approaches while the velocity
   there has turned away) is a stick: it lies below any sticking velocity.
 - energy budget: there is no contact energy to tally (the criterion has no contact phase).
