@@ -51,8 +51,8 @@ Left out, and why:
   O((W h)^2) of their distance from the centre): a touch is placed exactly, a member found inside a
   deposited sphere is pushed out to touch and stuck (``events.stuck_out_of_overlap``), one found inside
   another free body meets it at once (placed at touch). The step is not shortened for a fast spin (an
-  agglomerate that rebounds can turn by about a radian per step: 753 overlaps resolved so among 100000
-  particles of examples/plate_loading.toml); sub-stepping such flights is the next step.
+  agglomerate that rebounds turned by up to 0.57 rad per step on examples/plate_loading.toml cut to
+  10000 particles; 753 overlaps were resolved so among its 100000 particles); sub-stepping such flights is the next step.
 - a touch with no normal approach speed at the touch point (the chord approaches while the velocity
   there has turned away) is a stick: it lies below any sticking velocity.
 - energy budget: there is no contact energy to tally (the criterion has no contact phase).
