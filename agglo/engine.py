@@ -17,6 +17,7 @@ work, ``KE + U + sum(D) - S - KE0 - W_body`` is the closure error (integration e
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -25,6 +26,7 @@ from .contact.jkr import bond_reach
 from .contact.wrench import NW as NMECH, W_ND, W_NEL, W_QD, W_QS, W_RD, W_RS, W_TD, W_TF, W_TS
 from .fluid import FLOWS
 from .partition import PB, carry_history, cell_counts, pair_list, particle_pairs
+from .threads import ThreadChooser
 
 
 SERIAL_BELOW = 4000     # live particles below which one thread is faster than two (measured here: 3000 vs 6000)
@@ -95,6 +97,7 @@ class System:
         self.ke0 = None
         self.rebuilds = 0
         self.count = 0                  # particles ever added
+        self.threads = ThreadChooser()
 
     # ------------------------------------------------------------------ particles
     def add(self, x, v, r, rho, mat=0, w=None):
@@ -214,24 +217,27 @@ class System:
             self._first_forces()
         import numba
         threads = numba.get_num_threads()
-        if int(self.alive.sum()) < SERIAL_BELOW:
-            numba.set_num_threads(1)
+        most = 1 if int(self.alive.sum()) < SERIAL_BELOW else threads
         try:
-            self._run(nsteps)
+            self._run(nsteps, most)
         finally:
             numba.set_num_threads(threads)
 
-    def _run(self, nsteps):
+    def _run(self, nsteps, most):
         done = 0
         k = self.kernel
         while done < nsteps:
-            s = k.advance(nsteps - done, self.step, self.dt, self.skin, self.x, self.v, self.w, self.F, self.T,
+            # stretches end at multiples of threads.CHUNK steps, each on the thread count that pays (agglo/threads.py)
+            n = self.threads.begin(self.step, nsteps - done, most, self.count)
+            t0 = time.perf_counter()
+            s = k.advance(n, self.step, self.dt, self.skin, self.x, self.v, self.w, self.F, self.T,
                           self.fb, self.r, self.invm, self.invI, self.mat, self.alive, self.mp, self.pairs,
                           self.ph, self.pp, self.pg, self.pn, *self.csr, self.pf, self.pti, self.ptj, self.prel,
                           self.pslip, self.wgeom, self.wmat, self.wh, self.wpp, self.wg, self.wn, self.wrel,
                           self.wslip, self.gvec, self.fp, self.grid, self.gas, self.seed, self.lo, self.Lb,
                           self.periodic, self.xref, self.work, self.dbuf, self.ppart, self.wpart, self.trav,
                           self.pbond)
+            self.threads.end(s, time.perf_counter() - t0)
             done += s
             self.step += s
             self.time = self.step * self.dt
@@ -250,7 +256,7 @@ class System:
                         *self.csr, self.pf, self.pti, self.ptj, self.wgeom, self.wmat, self.wh, self.wpp, self.wg,
                         self.wn, self.wrel, self.wslip, self.F, self.T, self.fb, self.gvec, self.fp, self.grid,
                         self.gas, self.step, self.seed, self.dt, False, False, self.lo, self.Lb, self.periodic, 0,
-                        self.wpart, self.dbuf)
+                        self.wpart, self.dbuf, self.pbond)
 
     # ------------------------------------------------------------------ diagnostics
     def kinetic(self):

@@ -33,7 +33,7 @@ sys.path.insert(0, DATA)
 from gen_scene import scene_file  # noqa: E402  (benchmarks/data/gen_scene.py)
 
 
-def build(d, reps=1):
+def build(d, reps=1, sel=None):
     import agglo
     from agglo.contact import DEFAULT_SELECTION
     from agglo.engine import System
@@ -45,27 +45,45 @@ def build(d, reps=1):
         v, r, rho = (np.tile(a, (len(sh),) + (1,) * (a.ndim - 1)) for a in (v, r, rho))
         L *= reps
     s = System(len(r), [agglo.Material()], [0, 0, 0], [L] * 3, [True] * 3,
-               sel=dict(DEFAULT_SELECTION, rolling="none"), break_at="pulloff_force", dt=1e-9, skin=5e-7)
+               sel={**DEFAULT_SELECTION, "rolling": "none", **(sel or {})}, break_at="pulloff_force",
+               dt=1e-9, skin=5e-7)
     s.add(x, v, r, rho)
     return s
+
+
+def cell_ordered(d, ncell=42):
+    """The scene with its particles in plain cell order (what a spatial sort gives)."""
+    c = np.minimum((d["x"] / float(d["L"]) * ncell).astype(int), ncell - 1)
+    keep = np.argsort((c[:, 0] * ncell + c[:, 1]) * ncell + c[:, 2], kind="stable")
+    return dict(d, **{k: d[k][keep] for k in ("x", "v", "radius", "density")})
 
 
 def time_agglo(d, steps, reps=1):
     build(d).run(20)                       # compile (or load from the cache) and warm up
     s = build(d, reps)
     s.run(1)
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     s.run(steps)
-    el = time.perf_counter() - t
+    el, cpu = time.perf_counter() - t, time.process_time() - c
     N = len(s.r)
     arrays = [getattr(s, k) for k in ("x", "v", "w", "F", "T", "fb", "r", "invm", "invI", "mat", "alive",
                                       "xref")]
     per_particle = sum(a.nbytes for a in arrays) / N
     pair_arrays = [s.ph, s.pp, s.pg, s.pn, s.pf, s.pti, s.ptj, s.prel, s.pslip, s.pairs]
     per_pair = sum(a.nbytes for a in pair_arrays) / max(len(s.pairs), 1)
-    return dict(N=N, seconds=el, us_per_particle_step=el / steps / N * 1e6, contacts_end=s.contacts(),
+    return dict(N=N, seconds=el, cpu_seconds=cpu, us_per_particle_step=el / steps / N * 1e6,
+                cpu_us_per_particle_step=cpu / steps / N * 1e6, contacts_end=s.contacts(),
                 listed_pairs=len(s.pairs), rebuilds=s.rebuilds, bytes_per_particle=per_particle,
                 bytes_per_listed_pair=per_pair, closure_error=s.energy()["closure_error"])
+
+
+def mpi_launcher(lmp):
+    """The mpiexec beside ``lmp`` (Debian's Open MPI, or the MPICH of ``pip install lammps mpich``), with
+    Open MPI's ``--allow-run-as-root`` only where the launcher is Open MPI (MPICH refuses the flag)."""
+    exe = os.path.join(os.path.dirname(lmp), "mpiexec")
+    exe = exe if os.path.exists(exe) else "mpiexec"
+    ver = subprocess.run([exe, "--version"], capture_output=True, text=True)
+    return [exe] + (["--allow-run-as-root"] if "open mpi" in (ver.stdout + ver.stderr).lower() else [])
 
 
 def time_lammps(npz, steps, threads):
@@ -87,7 +105,7 @@ def time_lammps(npz, steps, threads):
         deck = os.path.join(DATA, "in.coag")
         cmd = [lmp, "-in", deck, "-var", "data", data, "-var", "nsteps", str(steps), "-log", "none"]
         if threads > 1:
-            cmd = ["mpirun", "--allow-run-as-root", "-np", str(threads)] + cmd
+            cmd = mpi_launcher(lmp) + ["-np", str(threads)] + cmd
         p = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
     m = re.search(r"Loop time of ([0-9.eE+-]+) on", p.stdout)
     c = re.search(r"NCONTACTS_OVERLAP ([0-9.]+)", p.stdout)
@@ -121,13 +139,11 @@ def main():
         a.lammps = "off"                  # LAMMPS runs the whole scene file
     a.scene = scene_file(a.scene)
     d = dict(np.load(a.scene))
-    if a.first or a.cell_order:
-        keep = np.arange(min(a.first or len(d["radius"]), len(d["radius"])))
-        if a.cell_order:
-            c = np.minimum((d["x"][keep] / float(d["L"]) * 42).astype(int), 41)
-            keep = keep[np.argsort((c[:, 0] * 42 + c[:, 1]) * 42 + c[:, 2], kind="stable")]
+    if a.first:
         for k in ("x", "v", "radius", "density"):
-            d[k] = d[k][keep]
+            d[k] = d[k][:a.first]
+    if a.cell_order:
+        d = cell_ordered(d)
     res = dict(scene=os.path.basename(a.scene), steps=a.steps, threads=a.threads, dt=1e-9,
                first=a.first, cell_order=a.cell_order)
     ag = time_agglo(d, a.steps)
@@ -152,7 +168,8 @@ def main():
         print(json.dumps(res, indent=2))
         return
     print(f"{res['scene']}: {ag['N']} particles, {a.steps} steps, {a.threads} thread(s)")
-    print(f"agglo   {ag['us_per_particle_step']:.4f} us/particle-step ({ag['seconds']:.2f} s), contacts at end "
+    print(f"agglo   {ag['us_per_particle_step']:.4f} us/particle-step ({ag['seconds']:.2f} s wall, "
+          f"{ag['cpu_us_per_particle_step']:.4f} us CPU of all threads), contacts at end "
           f"{ag['contacts_end']}, {ag['rebuilds']} list rebuilds, energy closure {ag['closure_error']:.1e}")
     print(f"memory  {ag['bytes_per_particle']:.0f} B/particle, {ag['bytes_per_listed_pair']:.0f} B/listed pair; "
           f"peak RSS {res['peak_rss_mb']:.0f} MB")

@@ -162,7 +162,7 @@ def pair_pass(x, v, w, F, T, invm, invI, h, r, mat, mp, pairs, ph, pp, pg, pn, l
 @njit(cache=True, parallel=True, error_model="numpy")
 def particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, csr_sgn, pf, pti, ptj,
                   wgeom, wmat, wh, wpp, wg, wn, wrel, wslip, F, T, fb, gvec, fp, grid, gas, step, seed, dt, kick,
-                  drift, lo, Lb, periodic, power, wpart, dbuf):
+                  drift, lo, Lb, periodic, power, wpart, dbuf, pbond):
     """Per particle: gather its pair forces, its wall contacts, body forces, then (if kick) the closing half
     kick v += F/m dt/2 in place (v, w hold the drift velocities on entry; the dampers' predictor
     v + F_old/m dt/2 is formed first, as scalars); then (if drift) the next step's opening half kick and
@@ -219,6 +219,8 @@ def particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, cs
                 continue
             for t in range(csr_start[i], csr_start[i + 1]):
                 q = csr_idx[t]
+                if not pbond[q]:
+                    continue        # apart: its pf, pti, ptj are zero (one byte read instead of three rows)
                 if csr_sgn[t] > 0:
                     f0, f1, f2 = f0 + pf[q, 0], f1 + pf[q, 1], f2 + pf[q, 2]
                     t0, t1, t2 = t0 + pti[q, 0], t1 + pti[q, 1], t2 + pti[q, 2]
@@ -436,7 +438,7 @@ def advance(nsteps, step0, dt, skin, x, v, w, F, T, fb, r, invm, invI, mat, aliv
                                   dt, pf, pti, ptj, prel, pslip, pw, part, pbond) * 0.25 * dt
         wp, vmax2 = particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, csr_sgn, pf, pti, ptj,
                                   wgeom, wmat, wh, wpp, wg, wn, wrel, wslip, F, T, fb, gvec, fp, grid, gas, step0 + s,
-                                  seed, dt, True, not last, lo, Lb, periodic, pw, wpart, dbuf)
+                                  seed, dt, True, not last, lo, Lb, periodic, pw, wpart, dbuf, pbond)
         work += wp * 0.25 * dt
         if last:                          # the closing half kick's power of the last step
             work[:NMECH] += pair_power(pairs, pg, pn, r, v, w, F, T, invm, invI, -h, part) * 0.25 * dt
