@@ -26,6 +26,7 @@ from .contact.jkr import bond_reach
 from .contact.wrench import NW as NMECH, W_ND, W_NEL, W_QD, W_QS, W_RD, W_RS, W_TD, W_TF, W_TS
 from .fluid import FLOWS
 from .partition import PB, carry_history, cell_counts, pair_list, particle_pairs
+from .reorder import renumber
 from .threads import ThreadChooser
 
 
@@ -98,10 +99,14 @@ class System:
         self.rebuilds = 0
         self.count = 0                  # particles ever added
         self.threads = ThreadChooser()
+        # renumbering in cell order at list builds (agglo/reorder.py): ids[slot] = the particle's id
+        self.renumber = False
+        self.ids = np.arange(N)
 
     # ------------------------------------------------------------------ particles
     def add(self, x, v, r, rho, mat=0, w=None):
-        """Add particles (arrays). Returns their indices. Refuses overlaps with live particles."""
+        """Add particles (arrays). Returns their ids (their slots until a renumbering, System.ids). Refuses
+        overlaps with live particles."""
         x, v, r = np.atleast_2d(x).astype(float), np.atleast_2d(v).astype(float), np.atleast_1d(r).astype(float)
         n = len(r)
         idx = np.arange(self.count, self.count + n)
@@ -180,6 +185,8 @@ class System:
                 raise ValueError(f"periodic box edge {self.Lb[k]:.3g} m on axis {'xyz'[k]} is below twice the "
                                  f"interaction cutoff {cell:.3g} m (2 r_max + break reach + skin)")
         nc = cell_counts(self.Lb, self.periodic, cell, int(self.alive.sum()))
+        if self.renumber:
+            renumber(self, nc)
         new = pair_list(self.x, self.r, self.alive, self.lo, self.Lb, self.periodic, reach, nc)
         old = (self.pairs, self.ph, self.pp, self.pg, self.pn)
         self.fold_pair_tallies()

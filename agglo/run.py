@@ -40,10 +40,10 @@ from .io import LOCK_NAME, folder_lock, write_json
 from .output import plots, read_h5, write_h5, write_pvd, write_vtu
 
 CHECK = 200
-CHECKPOINT_VERSION = 2
+CHECKPOINT_VERSION = 3      # 3: the id map of the renumbering (agglo/reorder.py)
 ETA_AFTER_S = 3.0        # seconds of measured stepping before the first ETA
 STATE_ARRAYS = ("x", "v", "w", "F", "T", "fb", "r", "invm", "invI", "mat", "alive", "wh", "wpp", "wg", "wn",
-                "wrel", "wslip", "pairs", "ph", "pp", "pg", "pn", "prel", "pslip", "xref", "trav", "work", "totals")
+                "wrel", "wslip", "pairs", "ph", "pp", "pg", "pn", "prel", "pslip", "xref", "trav", "work", "totals", "ids")
 PAIR_ARRAYS = ("pairs", "ph", "pp", "pg", "pn", "prel", "pslip")      # one row per listed pair
 # temporary files of our own atomic writes, left behind only when a process is killed mid-write
 OWN_PART = re.compile(r"^\.(frame_\d{5}\.vtu|frames\.pvd|timeseries\.h5|checkpoint\.h5|summary\.json|deposit\.png)"
@@ -242,6 +242,7 @@ class Runner:
         s, sc = self.sysm, self.scene
         stats, lab = analyse(s, self.injected())
         a = np.nonzero(s.alive)[0]
+        a = a[np.argsort(s.ids[a], kind="stable")]       # rows in id order (slots may be renumbered)
         k = len(self.frames)
         if sc.out_vtk:
             lines = None
@@ -261,7 +262,7 @@ class Runner:
                 write_pvd(p, self.frames)
         else:
             self.frames.append((s.time, None))
-        self.series.append(dict(time=s.time, step=s.step, id=a, x=s.x[a].copy(), v=s.v[a].copy(), w=s.w[a].copy(),
+        self.series.append(dict(time=s.time, step=s.step, id=s.ids[a], x=s.x[a].copy(), v=s.v[a].copy(), w=s.w[a].copy(),
                                 r=s.r[a].copy(), rho=1.0 / (s.invm[a] * 4.0 / 3.0 * np.pi * s.r[a] ** 3),
                                 mat=s.mat[a].copy(), agglomerate=lab["agglomerate"][a].copy(),
                                 deposited=lab["deposited"][a].copy(), contacts=stats["contacts"],
@@ -468,6 +469,9 @@ def check_state(s, scene, st, meta, total):
     alive = np.asarray(st["alive"], bool)
     if alive[count:].any():
         return f"live particles at or above count {count}"
+    ids = np.asarray(st["ids"])
+    if not (np.array_equal(np.sort(ids[:count]), np.arange(count)) and np.array_equal(ids[count:], np.arange(count, s.N))):
+        return "the id map is not a permutation of the slots"
     if not isinstance(n_src, list) or len(n_src) != len(scene.sources) or not all(
             isinstance(n, int) and 0 <= n <= src["count"] for n, src in zip(n_src, scene.sources)):
         return f"source counters {n_src!r} do not fit the scene's {len(scene.sources)} source(s)"

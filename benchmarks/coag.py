@@ -58,9 +58,10 @@ def cell_ordered(d, ncell=42):
     return dict(d, **{k: d[k][keep] for k in ("x", "v", "radius", "density")})
 
 
-def time_agglo(d, steps, reps=1):
+def time_agglo(d, steps, reps=1, renumber=False):
     build(d).run(20)                       # compile (or load from the cache) and warm up
     s = build(d, reps)
+    s.renumber = renumber
     s.run(1)
     t, c = time.perf_counter(), time.process_time()
     s.run(steps)
@@ -71,7 +72,7 @@ def time_agglo(d, steps, reps=1):
     per_particle = sum(a.nbytes for a in arrays) / N
     pair_arrays = [s.ph, s.pp, s.pg, s.pn, s.pf, s.pti, s.ptj, s.prel, s.pslip, s.pairs]
     per_pair = sum(a.nbytes for a in pair_arrays) / max(len(s.pairs), 1)
-    return dict(N=N, seconds=el, cpu_seconds=cpu, us_per_particle_step=el / steps / N * 1e6,
+    return dict(N=N, steps=steps, seconds=el, cpu_seconds=cpu, us_per_particle_step=el / steps / N * 1e6,
                 cpu_us_per_particle_step=cpu / steps / N * 1e6, contacts_end=s.contacts(),
                 listed_pairs=len(s.pairs), rebuilds=s.rebuilds, bytes_per_particle=per_particle,
                 bytes_per_listed_pair=per_pair, closure_error=s.energy()["closure_error"])
@@ -126,6 +127,8 @@ def main():
     ap.add_argument("--first", type=int, help="time only the first N particles of the scene (same box)")
     ap.add_argument("--cell-order", action="store_true",
                     help="put the particles in cell order first (what a spatial sort would give)")
+    ap.add_argument("--renumber", choices=("on", "off"), default="off",
+                    help="renumber the particles in cell order at every list build (agglo/reorder.py)")
     ap.add_argument("--force-threads", action="store_true",
                     help="use --threads even below the engine's one-thread size (agglo.engine.SERIAL_BELOW)")
     ap.add_argument("--json", action="store_true")
@@ -145,12 +148,12 @@ def main():
     if a.cell_order:
         d = cell_ordered(d)
     res = dict(scene=os.path.basename(a.scene), steps=a.steps, threads=a.threads, dt=1e-9,
-               first=a.first, cell_order=a.cell_order)
-    ag = time_agglo(d, a.steps)
+               first=a.first, cell_order=a.cell_order, renumber=a.renumber)
+    ag = time_agglo(d, a.steps, renumber=a.renumber == "on")
     res.update(agglo=ag, us_per_particle_step=ag["us_per_particle_step"], contacts_end=ag["contacts_end"])
     if a.scale:
         reps = max(2, round((a.scale / len(d["radius"])) ** (1 / 3)))
-        res["scaled"] = time_agglo(d, max(200, a.steps // 10), reps)
+        res["scaled"] = time_agglo(d, max(200, a.steps // 10), reps, renumber=a.renumber == "on")
     res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     # LAMMPS on 1 .. threads MPI ranks; its best is the figure to beat (two ranks are not always faster)
     runs = {n: time_lammps(a.scene, a.steps, n) for n in range(1, a.threads + 1)} if a.lammps == "auto" else {}
