@@ -10,8 +10,10 @@ times each stretch, and uses the thread count with the lower measured wall time 
 
 Policy (:class:`ThreadChooser`): start on all threads; after the first timed stretch try one thread for a
 stretch; then keep the faster. The one not in use is tried again after ``interval`` stretches, an
-interval that doubles (up to :data:`MAX_INTERVAL`) each time the try confirms the choice and is reset when
-the choice changes; and a stretch on the current count slower than the other's last measurement switches
+interval that doubles (up to :data:`MAX_INTERVAL`) each time the try confirms the choice, times the
+try's cost over the current one (up to :data:`MAX_RATIO`: a try that took 8x as long is made 8x as
+rarely; so once settled, tries cost at most a few per cent, and a freed core is found again within
+MAX_INTERVAL x MAX_RATIO stretches), and is reset when the choice changes; and a stretch on the current count slower than the other's last measurement switches
 at once (a core that became busy). Stretches shorter than :data:`MIN_TIMED` steps (cut by a neighbour-list
 rebuild or the end of a call) are not timed.
 """
@@ -19,7 +21,7 @@ import numba
 
 CHUNK = 200              # steps per stretch; the run loop (agglo/run.py) already stops every 200 steps
 MIN_TIMED = 20           # shorter stretches are not timed (too noisy)
-FIRST_INTERVAL, MAX_INTERVAL = 4, 64
+FIRST_INTERVAL, MAX_INTERVAL, MAX_RATIO = 4, 64, 8.0
 
 
 class ThreadChooser:
@@ -66,8 +68,9 @@ class ThreadChooser:
         if self.trying:
             if self.cost[used] < self.cost[self.current]:
                 self.current, self.interval = used, FIRST_INTERVAL     # the try won: switch
-            else:
-                self.interval = min(2 * self.interval, MAX_INTERVAL)   # the choice holds: try less often
+            else:   # the choice holds: try less often, and the costlier the try, the less often
+                ratio = min(max(self.cost[used] / self.cost[self.current], 1.0), MAX_RATIO)
+                self.interval = min(2 * self.interval, MAX_INTERVAL) * ratio
         elif other in self.cost and self.cost[self.current] > self.cost[other]:
             self.current, self.interval = other, FIRST_INTERVAL        # the current count became slower
         self.trying = False

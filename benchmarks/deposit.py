@@ -33,6 +33,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 STATE = os.path.join(HERE, "data", "deposit_fibre.npz")
 sys.path.insert(0, HERE)
 from coag import mpi_launcher  # noqa: E402
+from coupling.lammps import lammps_version  # noqa: E402
 
 SCENE = """[scene]
 name = "deposit_fibre"
@@ -103,10 +104,11 @@ def time_agglo(scene_path, steps, threads, renumber):
     return out
 
 
-def time_lammps(lmp, scene_path, steps, ranks, tmp):
+def time_lammps(lmp, gen, scene_path, steps, ranks, tmp):
     d = os.path.join(tmp, "lmp")
     if not os.path.isdir(d):
-        p = subprocess.run([sys.executable, "-m", "agglo", "export", "lammps", scene_path, "--out", d],
+        p = subprocess.run([sys.executable, "-m", "agglo", "export", "lammps", scene_path, "--out", d,
+                            "--lammps-version", gen[0]],
                            capture_output=True, text=True)
         if p.returncode:
             return dict(error=(p.stdout + p.stderr)[-600:])
@@ -119,12 +121,6 @@ def time_lammps(lmp, scene_path, steps, ranks, tmp):
         return dict(error=(p.stdout + p.stderr)[-600:])
     n = int(re.search(r"(\d+) atoms", p.stdout).group(1))
     return dict(seconds=sum(loops), us_per_particle_step=sum(loops) / steps / n * 1e6, N=n)
-
-
-def lammps_generation(lmp):
-    p = subprocess.run([lmp, "-h"], capture_output=True, text=True)
-    m = re.search(r"LAMMPS \((\d+ \w+ \d{4})", p.stdout)
-    return m.group(1) if m else "unknown"
 
 
 def main():
@@ -140,8 +136,9 @@ def main():
     import numba
     a.threads = min(a.threads, numba.config.NUMBA_NUM_THREADS)
     lmp = find_lmp() if a.lammps == "auto" else None
-    gen = lammps_generation(lmp) if lmp else None
-    fibre_gamma = 0.0 if gen and gen.endswith("2021") else 0.015
+    gen = lammps_version(lmp) if lmp else None            # (generation, banner date)
+    lmp = lmp if gen else None
+    fibre_gamma = 0.0 if gen and gen[0] == "2021" else 0.015
     res = dict(steps=a.steps, threads=a.threads, lammps=lmp, lammps_version=gen, fibre_gamma=fibre_gamma,
                renumber=a.renumber, state=json.load(open(STATE[:-4] + ".json")))
     with tempfile.TemporaryDirectory() as tmp:
@@ -150,7 +147,7 @@ def main():
             f.write(SCENE.format(state=STATE, steps=a.steps, fibre_gamma=fibre_gamma))
         res["agglo"] = time_agglo(scene, a.steps, a.threads, a.renumber == "on")
         if lmp:
-            res["lammps_by_ranks"] = {n: time_lammps(lmp, scene, a.steps, n, tmp) for n in range(1, a.threads + 1)}
+            res["lammps_by_ranks"] = {n: time_lammps(lmp, gen, scene, a.steps, n, tmp) for n in range(1, a.threads + 1)}
     ag1 = res["agglo"][1]
     if a.json:
         print(json.dumps(res, indent=2))
@@ -167,7 +164,7 @@ def main():
             continue
         ag = res["agglo"].get(n)
         ratio = f"; agglo/lammps = {ag['us_per_particle_step'] / r['us_per_particle_step']:.2f}" if ag else ""
-        print(f"lammps {n} rank(s) ({gen}): {r['us_per_particle_step']:.4f} us/particle-step "
+        print(f"lammps {n} rank(s) ({gen[1]}): {r['us_per_particle_step']:.4f} us/particle-step "
               f"({r['seconds']:.2f} s){ratio}")
     if not lmp:
         print("lammps not run (no lmp beside this Python or on PATH)")

@@ -187,7 +187,7 @@ def test_thread_choice_changes_nothing():
 def test_thread_chooser_policy():
     """Fed made-up stretch times: it tries one thread after the first stretch, keeps the faster count,
     switches at once when the current count becomes slower than the other's last time, and tries the
-    other again after an interval that doubles while the choice holds."""
+    other again after an interval that doubles while the choice holds, times how much costlier the try was."""
     import numba
     before = numba.get_num_threads()
     c = ThreadChooser()
@@ -208,11 +208,12 @@ def test_thread_chooser_policy():
         stretch(busy)
         assert c.current == 1
         used.clear()
-        for _ in range(40):
+        for _ in range(200):
             stretch(busy)
         tries = [k for k, t in enumerate(used) if t == 2]
-        assert len(tries) >= 3 and np.all(np.diff(np.diff(tries)) > 0)      # tried less and less often
-        for _ in range(70):                # the core is free again: found at the next try
+        # tried after 4 stretches, then 2 x 4 x 8 (8x as costly) later: a few per cent of the time
+        assert np.diff(tries).tolist() == [64] and tries[0] < 5
+        for _ in range(600):               # the core is free again: found at the next try
             stretch(quiet)
         assert c.current == 2
     finally:

@@ -6,7 +6,8 @@ Recipe (deterministic: the criterion collision model and the sources are seeded)
   otherwise) runs with its own model (``[models] collisions = "criterion"``: the fitted sticking criterion
   at every touch; stuck spheres placed at touch) until every particle is injected and settled;
   the deposited particles of the last frame (``timeseries.h5``: positions, radii, densities; a deposited
-  sphere is at rest) are the state. Written: ``deposit_fibre.npz`` (x, v, radius, density, and the
+  sphere is at rest) are the state, radii smaller by SHRINK = 1e-10
+LZ = 40e-6           # the scene's periodic z extent (round-off overlaps). Written: ``deposit_fibre.npz`` (x, v, radius, density, and the
   fibre: fibre_point, fibre_axis, fibre_radius) and ``deposit_fibre.json`` (the provenance: the scene,
   N, the agglo version and source stamp that made it, counts, and the npz's SHA-256).
 
@@ -29,6 +30,27 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
 SCENE = os.path.join(REPO, "examples", "fibre_loading.toml")
 NPZ = os.path.join(HERE, "deposit_fibre.npz")
+# the criterion model places a stuck sphere at touch, up to round-off of the coordinates (gaps down to
+# -1e-21 m); a scene refuses any overlap, so the radii are made smaller by this fraction (8e-17 m for
+# 0.8 um, far below the JKR reach of a bond, about 1e-9 m)
+SHRINK = 1e-10
+LZ = 40e-6           # the scene's periodic z extent
+
+
+def overlapping(x, r, Lz):
+    """Spheres that overlap an earlier kept one beyond round-off (z periodic, period Lz): their indices and
+    the deepest such overlap (m)."""
+    drop, deepest = [], 0.0
+    keep = np.ones(len(r), bool)
+    for j in range(1, len(r)):
+        d = x[:j] - x[j]
+        d[:, 2] -= Lz * np.round(d[:, 2] / Lz)
+        gap = np.where(keep[:j], np.sqrt((d * d).sum(1)) - r[:j] - r[j], np.inf)
+        if gap.min() < -1e-15:
+            drop.append(j)
+            keep[j] = False
+            deepest = min(deepest, float(gap.min()))
+    return np.array(drop, dtype=np.int64), deepest
 
 
 def main():
@@ -54,11 +76,16 @@ def main():
     x, r, rho = np.asarray(last["x"])[dep], np.asarray(last["r"])[dep], np.asarray(last["rho"])[dep]
     order = np.argsort(np.asarray(last["id"])[dep], kind="stable")          # in injection order
     x, r, rho = x[order], r[order], rho[order]
+    drop, deepest = overlapping(x, r, LZ)
+    x, r, rho = (np.delete(a, drop, axis=0) for a in (x, r, rho))
+    rho = rho * (1.0 + SHRINK) ** 3                                    # the same masses
+    r = r * (1.0 - SHRINK)
     np.savez(NPZ, x=x, v=np.zeros_like(x), radius=r, density=rho, fibre_point=np.zeros(3),
              fibre_axis=np.array([0.0, 0.0, 1.0]), fibre_radius=5e-6)
     sha = hashlib.sha256(open(NPZ, "rb").read()).hexdigest()
     prov = dict(scene="examples/fibre_loading.toml", sources_count=a.count, agglo_version=agglo.__version__,
-                agglo_source_stamp=SOURCE_STAMP, deposited=int(dep.sum()), time_s=float(last["_attrs"]["time"]),
+                agglo_source_stamp=SOURCE_STAMP, deposited=int(dep.sum()), kept=len(r),
+                dropped_overlapping=len(drop), deepest_overlap_m=deepest, time_s=float(last["_attrs"]["time"]),
                 capture_efficiency=summary.get("capture_efficiency"), npz_sha256=sha,
                 command=f"python3 benchmarks/data/gen_deposit.py --count {a.count}")
     with open(os.path.join(HERE, "deposit_fibre.json"), "w") as f:
