@@ -19,8 +19,8 @@ rebuild or the end of a call) are not timed.
 """
 import numba
 
-CHUNK = 200              # steps per stretch; the run loop (agglo/run.py) already stops every 200 steps
-MIN_TIMED = 20           # shorter stretches are not timed (too noisy)
+CHUNK = 50               # steps per stretch (a try of a thread count that collapses costs one stretch)
+MIN_TIMED = 10           # shorter stretches are not timed (too noisy)
 FIRST_INTERVAL, MAX_INTERVAL, MAX_RATIO = 4, 64, 8.0
 
 

@@ -218,3 +218,34 @@ def test_thread_chooser_policy():
         assert c.current == 2
     finally:
         numba.set_num_threads(before)
+
+
+def test_renumbered_run_resumes_bit_for_bit_and_writes_in_id_order(tmp_path):
+    """The coagulation example with renumbering on: a run stopped at its checkpoint of step 2000 and resumed
+    to 3000 ends bit for bit where the uninterrupted run ends (the checkpoint holds the id map), the slots
+    were really renumbered, and every frame of the time series lists its particles in id order."""
+    from agglo.output import read_h5
+    from agglo.run import STATE_ARRAYS, Runner
+    from agglo.scene import Scene
+    from test_checkpoint import coag_scene
+
+    def run(scene, out, resume=False):
+        r = Runner(Scene.load(scene), str(out), resume=resume, progress=False)
+        r.sysm.renumber = True
+        r.run()
+        return r
+
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    full = run(coag_scene(str(tmp_path / "a"), 3000), tmp_path / "full")
+    run(coag_scene(str(tmp_path / "b"), 2000), tmp_path / "cut")
+    cut = run(coag_scene(str(tmp_path / "b"), 3000), tmp_path / "cut", resume=True)
+    s, t = full.sysm, cut.sysm
+    assert not np.array_equal(s.ids[:s.count], np.arange(s.count))
+    assert s.step == t.step == 3000 and s.contacts() > 0
+    for k in STATE_ARRAYS:
+        assert np.array_equal(getattr(s, k), getattr(t, k)), k
+    frames = read_h5(str(tmp_path / "full" / "timeseries.h5"))
+    assert len(frames) >= 3
+    for fr in frames.values():
+        assert np.all(np.diff(fr["id"]) > 0)
