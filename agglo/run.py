@@ -43,7 +43,8 @@ CHECK = 200
 CHECKPOINT_VERSION = 3      # 3: the id map of the renumbering (agglo/reorder.py)
 ETA_AFTER_S = 3.0        # seconds of measured stepping before the first ETA
 STATE_ARRAYS = ("x", "v", "w", "F", "T", "fb", "r", "invm", "invI", "mat", "alive", "wh", "wpp", "wg", "wn",
-                "wrel", "wslip", "pairs", "ph", "pp", "pg", "pn", "prel", "pslip", "xref", "trav", "work", "totals", "ids")
+                "wrel", "wslip", "pairs", "ph", "pp", "pg", "pn", "prel", "pslip", "xref", "trav", "work", "totals",
+                "ids")
 PAIR_ARRAYS = ("pairs", "ph", "pp", "pg", "pn", "prel", "pslip")      # one row per listed pair
 # temporary files of our own atomic writes, left behind only when a process is killed mid-write
 OWN_PART = re.compile(r"^\.(frame_\d{5}\.vtu|frames\.pvd|timeseries\.h5|checkpoint\.h5|summary\.json|deposit\.png)"
@@ -470,7 +471,8 @@ def check_state(s, scene, st, meta, total):
     if alive[count:].any():
         return f"live particles at or above count {count}"
     ids = np.asarray(st["ids"])
-    if not (np.array_equal(np.sort(ids[:count]), np.arange(count)) and np.array_equal(ids[count:], np.arange(count, s.N))):
+    if not (np.array_equal(np.sort(ids[:count]), np.arange(count))
+            and np.array_equal(ids[count:], np.arange(count, s.N))):
         return "the id map is not a permutation of the slots"
     if not isinstance(n_src, list) or len(n_src) != len(scene.sources) or not all(
             isinstance(n, int) and 0 <= n <= src["count"] for n, src in zip(n_src, scene.sources)):

@@ -13,8 +13,8 @@ stretch; then keep the faster. The one not in use is tried again after ``interva
 interval that doubles (up to :data:`MAX_INTERVAL`) each time the try confirms the choice, times the
 try's cost over the current one (up to :data:`MAX_RATIO`: a try that took 8x as long is made 8x as
 rarely; so once settled, tries cost at most a few per cent, and a freed core is found again within
-MAX_INTERVAL x MAX_RATIO stretches), and is reset when the choice changes; and a stretch on the current count slower than the other's last measurement switches
-at once (a core that became busy). Stretches shorter than :data:`MIN_TIMED` steps (cut by a neighbour-list
+MAX_INTERVAL x MAX_RATIO stretches), and is reset when the choice changes; and a stretch on the current
+count slower than the other's last measurement switches at once (a core that became busy). Stretches shorter than :data:`MIN_TIMED` steps (cut by a neighbour-list
 rebuild or the end of a call) are not timed.
 """
 import numba

@@ -1,17 +1,18 @@
 #!/usr/bin/env python3
-"""Make the loaded state of a real deposit: the fibre of examples/fibre_loading.toml after N injected particles (default 60000).
+"""Make the loaded state of a real deposit: the fibre of examples/fibre_loading.toml after N injected particles.
 
 Recipe (deterministic: the criterion collision model and the sources are seeded):
-  the scene examples/fibre_loading.toml with ``sources[0].count = N`` (default 60000; the scene's 100000
-  otherwise) runs with its own model (``[models] collisions = "criterion"``: the fitted sticking criterion
-  at every touch; stuck spheres placed at touch) until every particle is injected and settled;
-  the deposited particles of the last frame (``timeseries.h5``: positions, radii, densities; a deposited
-  sphere is at rest) are the state, radii smaller by SHRINK = 1e-10
-LZ = 40e-6           # the scene's periodic z extent (round-off overlaps). Written: ``deposit_fibre.npz`` (x, v, radius, density, and the
+  the scene examples/fibre_loading.toml with ``sources[0].count = N`` (default 60000; the scene has
+  100000) runs with its own model (``[models] collisions = "criterion"``: the fitted sticking criterion at
+  every touch; stuck spheres placed at touch) until every particle is injected and settled; the deposited
+  particles of the last frame (``timeseries.h5``: positions, radii, densities; a deposited sphere is at
+  rest) are the state, with radii smaller by SHRINK = 1e-10 (round-off overlaps at touch); a sphere that
+  overlaps an earlier one (the criterion model leaves a few, up to 78 nm deep: 14 of 5163 here) is left
+  out, since a scene refuses overlaps. Written: ``deposit_fibre.npz`` (x, v, radius, density, and the
   fibre: fibre_point, fibre_axis, fibre_radius) and ``deposit_fibre.json`` (the provenance: the scene,
   N, the agglo version and source stamp that made it, counts, and the npz's SHA-256).
 
-    python3 gen_deposit.py [--count 30000]
+    python3 gen_deposit.py [--count 60000]
 
 ``benchmarks/deposit.py`` runs this state with agglo's full DEM and with LAMMPS.
 """
