@@ -124,3 +124,57 @@ def main():
 
 if __name__ == "__main__":
     main()
+
+
+# ---------------------------------------------------------------------- one sphere onto the fibre (cylinder)
+ASH = dict(name="ash", E=1e10, gamma=0.015)     # examples/fibre_deposition.toml's material (defaults otherwise)
+RC = 5e-6                                       # the fibre's radius
+
+
+def fibre_impact_scene(v, r=0.8e-6, damping=True, source="f.toml", steps=60000, wall="cylinder"):
+    """One ash sphere of radius r 2 nm off the fibre (a cylinder of ash, radius 5 um, along z; or wall =
+    "plane": the plane x = -5 um tangent to the fibre's front, normal -x) moving head-on at it at speed v along
+    +x; break at the force minimum; no flow; steps of the scene's dt."""
+    from agglo.scene import Scene
+    p = {"positions": [[-(RC + r + 2e-9), 0, 5e-6]], "radius": r, "velocity": [v, 0, 0], "material": "ash"}
+    w = {"type": "cylinder", "point": [0, 0, 0], "axis": [0, 0, 1], "radius": RC, "material": "ash"} \
+        if wall == "cylinder" else {"type": "plane", "point": [-RC, 0, 0], "normal": [-1, 0, 0], "material": "ash"}
+    d = {"scene": {"name": "f"}, "domain": {"lo": [-2e-5, -2e-5, 0], "hi": [2e-5, 2e-5, 1e-5],
+                                           "periodic": [False, True, True], "outflow": False},
+         "materials": [ASH], "walls": [w],
+         "particles": [p], "models": {"break_at": "pulloff_force", "damping": "viscous" if damping else "none"},
+         "output": {"every": steps, "vtk": False, "png": False}, "stop": {"steps": steps}}
+    return Scene(d, source=source)
+
+
+def _fibre_outcome(x, vx, v, r, wall):
+    """(e_n, stuck) from the sphere's final centre x and velocity vx: stuck while it touches the wall."""
+    gap = (math.hypot(x[0], x[1]) if wall == "cylinder" else -x[0]) - RC - r
+    return -vx / v, bool(gap < 5e-9)
+
+
+def fibre_impact_agglo(folder, v, r=0.8e-6, damping=True, wall="cylinder"):
+    """(e_n, stuck) of agglo's many-body engine (agglo.run.Runner) for the fibre impact."""
+    from agglo.run import Runner
+    run = Runner(fibre_impact_scene(v, r, damping, os.path.join(folder, "f.toml"), wall=wall),
+                 os.path.join(folder, "agglo"), progress=False)
+    run.run()
+    fr = run.series[-1]
+    return _fibre_outcome(fr["x"][0], fr["v"][0][0], v, r, wall)
+
+
+def fibre_impact_lammps(folder, lmp, v, r=0.8e-6, damping=True, ranks=1, wall="cylinder"):
+    """(e_n, stuck) of the exported fibre impact run by LAMMPS 2025 (the cylinder as fix wall/gran/region, the
+    plane as fix wall/gran xplane)."""
+    from coupling.lammps import export
+    from coupling.lammps_import import read_dump
+    out = os.path.join(folder, "lmp")
+    export(fibre_impact_scene(v, r, damping, os.path.join(folder, "f.toml"), wall=wall), out, version="2025")
+    cmd = [lmp, "-in", "in.agglo", "-log", "none"]
+    if ranks > 1:
+        cmd = [os.path.join(os.path.dirname(lmp), "mpiexec"), "-n", str(ranks)] + cmd
+    p = subprocess.run(cmd, cwd=out, capture_output=True, text=True, env=dict(os.environ, OMP_NUM_THREADS="1"))
+    if "NATOMS_END" not in p.stdout:
+        raise RuntimeError((p.stdout + p.stderr)[-1500:])
+    fr = read_dump(os.path.join(out, "dump.agglo"))[-1][1]
+    return _fibre_outcome([fr["x"][0], fr["y"][0]], fr["vx"][0], v, r, wall)
