@@ -43,31 +43,35 @@ def binomial(k, n):
     return p, math.sqrt(max(p * (1 - p), 1e-12) / n)
 
 
-PLANE_SPEED = 0.27   # m/s: between agglo's V_CN of 1 um (0.22-0.25) and of 0.8 um (0.25-0.3) ash on ash
+PLANE_SPEEDS = (0.22, 0.26, 0.30, 0.34)   # m/s, around V_CN of a 0.8 um ash sphere on ash (0.27-0.30 in both codes)
 
 
-def plane_scene(count=200, speed=PLANE_SPEED, path=SCENE):
-    """The fibre scene's particles (material, log-normal sizes, break at the force minimum) shot at an
-    axis-aligned plane of the fibre's material, which LAMMPS 2025 takes as ``fix wall/gran xplane`` with JKR's
-    hysteresis (the fibre's cylinder needs fix wall/gran/region, which loses it). The plane is x = 0 (periodic
-    y, z, 60 um square); the spheres enter 2.5 um from it at ``speed`` along -x, ``count`` of them over 10 us
-    at random points of the source plane; no gas (the flow and drag are checked on their own in
-    tests/test_lammps.py). A rebounding sphere leaves at e_n * speed and never returns; the run stops 10 us
-    after the last entry, when every sphere has met the plane (or a deposit) once."""
+def plane_scene(count=200, sizes="mono", speeds=PLANE_SPEEDS, path=SCENE):
+    """The fibre scene's particles (material, break at the force minimum) shot at an axis-aligned plane of the
+    fibre's material, which LAMMPS 2025 takes as ``fix wall/gran xplane`` with JKR's hysteresis (the fibre's
+    cylinder needs fix wall/gran/region, which loses it). The plane is x = 0 (periodic y, z, 120 um square);
+    ``count`` spheres enter over 10 us at random points 2.5 um from it, split evenly over sources moving along
+    -x at ``speeds``. ``sizes`` "mono": the scene's median radius, where the 2025 damper is matched (at a0);
+    "lognormal": the scene's distribution (the damper is then matched at the mean radius only: LAMMPS's
+    eta = X m* a against agglo's alpha sqrt(m* 4/3 E* a) damps small spheres less, large ones more). No gas
+    (the flow and drag are checked on their own in tests/test_lammps.py). A rebounding sphere leaves at
+    e_n * speed and does not return; the run stops 10 us after the last entry, when every sphere has met the
+    plane (or a deposit)."""
     with open(path, "rb") as f:
         d = tomllib.load(f)
     src = d["sources"][0]
-    L = 60e-6
-    rate = count / 1e-5
+    size = src["size"] if sizes == "lognormal" else {"dist": "mono", "radius": src["size"]["median"]}
+    L, n = 120e-6, len(speeds)
+    per = [count // n + (k < count % n) for k in range(n)]
     return {"scene": dict(d["scene"], name="fibre_plane"), "materials": d["materials"],
             "domain": {"lo": [0.0, 0.0, 0.0], "hi": [20e-6, L, L], "periodic": [False, True, True]},
             "walls": [{"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [1.0, 0.0, 0.0],
                        "material": d["walls"][0]["material"]}],
-            "sources": [{"region": {"lo": [2.5e-6, 0.0, 0.0], "hi": [2.5e-6, L, L]}, "rate": rate,
-                         "count": count, "size": src["size"], "velocity": [-speed, 0.0, 0.0],
-                         "material": src["material"]}],
+            "sources": [{"region": {"lo": [2.5e-6, 0.0, 0.0], "hi": [2.5e-6, L, L]}, "rate": per[k] / 1e-5,
+                         "count": per[k], "size": size, "velocity": [-v, 0.0, 0.0], "material": src["material"]}
+                        for k, v in enumerate(speeds) if per[k]],
             "models": {"break_at": "pulloff_force"}, "output": {"every": 20000, "vtk": False, "png": False},
-            "stop": {"time": count / rate + 1e-5}}
+            "stop": {"time": 2e-5}}
 
 
 def run_agglo(d, out):

@@ -568,7 +568,10 @@ def _run_lines(scene, ins, steps, every, nt, version="2025"):
             c.append(f"run             {st - done}")
             done = st
         for x, u, r, mat, s, k in ins[st]:
-            seed = 1 + (scene.seed * 1000003 + s * 7919 + k) % 900000000
+            # a hashed seed per particle: create_atoms random starts a Park-Miller generator from it, whose
+            # first draws from consecutive seeds lie on a lattice (seeds k, k+1 gave y 18.45 um apart, all
+            # spheres on a few lines of the source plane, landing on each other)
+            seed = int(np.random.default_rng([scene.seed, s, k, 7]).integers(1, 900000000))
             if isinstance(scene.sources[s]["velocity"], str):
                 vel = "v_ux v_uy v_uz" if scene.flow else "0 0 0"
             else:
