@@ -3,7 +3,13 @@ run by agglo and by LAMMPS 2025 on N ranks, the LAMMPS run imported with ``agglo
 efficiency of each with its binomial error, the difference against the combined error, and the particle count
 a difference of 0.05 would need to be resolved (two standard errors).
 
-    python benchmarks/lammps_fibre.py [--count 120] [--ranks 2] [--out fibre_cmp] [--lmp PATH]
+    python benchmarks/lammps_fibre.py [--variant plane|fibre] [--sizes mono|lognormal] [--count N] [--ranks 2]
+                                      [--out fibre_cmp] [--lmp PATH]
+
+The default, ``--variant plane``, is the comparison that should agree (:func:`plane_scene`: the fibre's
+particles onto an axis-aligned plane of its material, which LAMMPS takes as fix wall/gran with JKR's
+hysteresis); ``--variant fibre`` runs the fibre scene itself, whose cylinder LAMMPS 2025 can only take as
+fix wall/gran/region, which drops the hysteresis (benchmarks/lammps_wall_impacts.py, fibre impacts).
 
 The LAMMPS binary is the one beside this Python (PyPI ``lammps``) unless --lmp is given; its ``mpiexec`` is the
 one in the same folder. ``--count`` changes the source's count (and shortens the run to the time the last
@@ -97,10 +103,13 @@ def run_lammps(d, folder, run, ranks, lmp):
         return json.load(f)
 
 
-def compare(count, out, ranks=2, lmp=None):
-    """Both runs; returns a dict of the numbers (and prints them)."""
+def compare(count, out, ranks=2, lmp=None, variant="plane", sizes="mono"):
+    """Both runs of ``variant`` ("plane": :func:`plane_scene` with ``sizes``, the comparison that should
+    agree; "fibre": the fibre scene itself, where LAMMPS's region wall drops JKR's hysteresis); returns a dict
+    of the numbers (and prints them)."""
     lmp = lmp or os.path.join(os.path.dirname(sys.executable), "lmp")
-    d = compatible_scene(count)
+    os.makedirs(out, exist_ok=True)
+    d = plane_scene(count or 800, sizes) if variant == "plane" else compatible_scene(count)
     a = run_agglo(d, os.path.join(out, "agglo"))
     b = run_lammps(d, os.path.join(out, "lammps"), os.path.join(out, "lammps_run"), ranks, lmp)
     ea, sa = binomial(a["deposited"], a["particles_injected"])
@@ -108,13 +117,15 @@ def compare(count, out, ranks=2, lmp=None):
     comb = math.hypot(sa, sb)
     p = 0.5 * (ea + eb)
     need = math.ceil(2 * p * (1 - p) * (2 / 0.05) ** 2)
-    res = dict(count=count, agglo=dict(deposited=a["deposited"], injected=a["particles_injected"],
-                                       escaped=a["escaped"], capture=ea, error=sa),
+    res = dict(variant=variant, sizes=sizes if variant == "plane" else "lognormal", count=a["particles_injected"],
+               agglo=dict(deposited=a["deposited"], injected=a["particles_injected"], escaped=a["escaped"],
+                          capture=ea, error=sa),
                lammps=dict(deposited=b["deposited"], injected=b["particles_injected"], escaped=b["escaped"],
                            capture=eb, error=sb),
                difference=eb - ea, combined_error=comb, within=abs(eb - ea) <= 2 * comb,
                particles_for_0_05=need)
-    print(f"fibre scene, LAMMPS-compatible mode, {count} particles: agglo captures {a['deposited']}/"
+    what = f"plane variant ({res['sizes']} sizes)" if variant == "plane" else "fibre scene"
+    print(f"{what}, LAMMPS-compatible mode, {a['particles_injected']} particles: agglo captures {a['deposited']}/"
           f"{a['particles_injected']} = {ea:.3f} +- {sa:.3f}; LAMMPS 2025 on {ranks} ranks {b['deposited']}/"
           f"{b['particles_injected']} = {eb:.3f} +- {sb:.3f}; difference {eb - ea:+.3f} +- {comb:.3f} "
           f"({'within' if res['within'] else 'outside'} two combined standard errors); resolving 0.05 at 2 sigma "
@@ -124,12 +135,14 @@ def compare(count, out, ranks=2, lmp=None):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--count", type=int, default=None, help="source particles (default: the scene's 120)")
+    ap.add_argument("--variant", choices=("plane", "fibre"), default="plane")
+    ap.add_argument("--sizes", choices=("mono", "lognormal"), default="mono", help="plane variant's sizes")
+    ap.add_argument("--count", type=int, default=None, help="particles (default: plane 800, fibre the scene's 120)")
     ap.add_argument("--ranks", type=int, default=2)
     ap.add_argument("--out", default="fibre_cmp")
     ap.add_argument("--lmp")
     a = ap.parse_args()
-    res = compare(a.count, a.out, a.ranks, a.lmp)
+    res = compare(a.count, a.out, a.ranks, a.lmp, a.variant, a.sizes)
     with open(os.path.join(a.out, "comparison.json"), "w") as f:
         json.dump(res, f, indent=2)
 

@@ -34,7 +34,9 @@ Damping (agglo: ``eta_N = alpha(e0) sqrt(m k_N)``, ``k_N = 4/3 E* a``, Tsuji et 
   ``damping viscoelastic 0.0``: the coefficient belongs to ``jkr``); sliding "none": a zero
   ``linear_history`` spring.
 - walls: ``fix wall/gran`` (planes along x, y, z) or ``fix wall/gran/region`` (tilted planes, cylinders; in
-  2025 it loses JKR's hysteresis, see :func:`wall_lines`) with the wall material's coefficients. LAMMPS 2021's JKR wall returns NaN
+  2025 it loses JKR's hysteresis, see :func:`wall_lines`: exported with a WARNING first among the differences,
+  not refused, since the deck runs and everything else in it holds; the fibre's sticking speed is then
+  0.185-0.20 m/s against agglo's 0.25-0.30) with the wall material's coefficients. LAMMPS 2021's JKR wall returns NaN
   at the first touch (one sphere at 1 m/s on a plane), so adhesive walls are refused for 2021.
 The tangential and rolling dampers of LAMMPS are x_gamma times the normal one, as agglo's eta_T = eta_N.
 
@@ -409,10 +411,14 @@ def export(scene, out, version=None):
     region_walls = [k for k, w in enumerate(np.asarray(scene.walls, float).reshape(-1, 8))
                     if wall_lines(k, w, "")[1] and scene.materials[scene.wall_mats[k]].gamma > 0]
     if version == "2025" and region_walls:
-        differ.append(f"wall(s) {region_walls} (tilted plane or cylinder) need fix wall/gran/region, which in LAMMPS "
-                      "2025 loses JKR's hysteresis (the sphere is let go where the surfaces part, not at the pull-off "
-                      "distance; undamped 1 um on steel at 0.3 m/s: e_n 1.000 against agglo's 0.959): fewer "
-                      "spheres stick to them than in agglo (no valid mapping; axis-aligned planes use fix wall/gran)")
+        differ.insert(0, f"WARNING: wall(s) {region_walls} (tilted plane or cylinder) need fix wall/gran/region, which "
+                      "in LAMMPS 2025 loses JKR's hysteresis (it searches contacts within r + pulloff_distance(r, 0) "
+                      "= r: the sphere is let go where the surfaces part, not at the pull-off distance): fewer spheres "
+                      "stick to them than in agglo. Measured on the fibre scene's cylinder (0.8 um ash head-on, break "
+                      "at F_min): undamped e_n 1.004 against agglo's 0.954 at 0.3 m/s; damped, LAMMPS rebounds at "
+                      "0.20-0.25 m/s (e_n 0.16-0.35) where agglo sticks (sticking speed 0.185-0.20 m/s against "
+                      "0.25-0.30); capture on such walls is lower than agglo's (no valid mapping; axis-aligned "
+                      "planes use fix wall/gran, which keeps it)")
     if scene.flow is not None:
         differ.append("drag: evaluated with LAMMPS's half-step velocity each step (explicit)")
     if scene.brownian:

@@ -504,14 +504,53 @@ def test_wall_impacts_2025(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------------- the fibre scene, both codes
+def test_fibre_cylinder_impacts_lose_hysteresis_in_lammps_2025(tmp_path, capsys):
+    """Why the fibre scene cannot agree: one 0.8 um ash sphere head-on at the fibre (5 um ash cylinder, break at
+    the force minimum), agglo's many-body engine against the exported deck (fix wall/gran/region cylinder) on
+    LAMMPS 2025. Undamped, agglo keeps JKR's hysteresis loss (e_n 0.954 measured) and LAMMPS none (1.004: the
+    region fix lets go at zero overlap); damped, at 0.22 m/s agglo sticks and LAMMPS rebounds (e_n 0.27). The
+    same impact on the plane tangent to the fibre (fix wall/gran xplane) agrees undamped within 0.005."""
+    need("2025")
+    W = benchmark("lammps_wall_impacts")
+    res = {}
+    for key, v, damp, wall in (("cyl0", 0.3, False, "cylinder"), ("cyl", 0.22, True, "cylinder"),
+                               ("pl0", 0.3, False, "plane")):
+        f = tmp_path / key
+        f.mkdir()
+        res[key] = (W.fibre_impact_agglo(str(f), v, damping=damp, wall=wall),
+                    W.fibre_impact_lammps(str(f), LMP["2025"], v, damping=damp, wall=wall))
+    with capsys.disabled():
+        print("\n  0.8 um ash onto the fibre, agglo/LAMMPS 2025: " + "; ".join(
+            f"{k} e_n {a[0]:.4f}/{b[0]:.4f} stuck {a[1]}/{b[1]}" for k, (a, b) in res.items()))
+    (a0, b0), (a1, b1), (a2, b2) = res["cyl0"], res["cyl"], res["pl0"]
+    assert not a0[1] and not b0[1] and a0[0] < 0.97 and b0[0] > 0.99
+    assert a1[1] and not b1[1] and b1[0] > 0.1
+    assert abs(a2[0] - b2[0]) < 0.005 and a2[0] < 0.97
+
+
+def test_fibre_plane_variant_capture_agrees_on_two_ranks(tmp_path, capsys):
+    """The comparison that can agree (benchmarks/lammps_fibre.py plane_scene): the fibre scene's 0.8 um ash
+    spheres at 0.22-0.34 m/s onto an axis-aligned plane of ash (fix wall/gran keeps JKR's hysteresis), 800 of
+    them, agglo against LAMMPS 2025 on 2 ranks imported: capture within two combined binomial standard errors
+    (measured 465/800 against 446/800, difference -0.024 +- 0.025; 800 particles resolve 0.05 at 2 sigma), and
+    neither all nor none captured (the speeds straddle the sticking speed, so the test can fail)."""
+    need("2025", 2)
+    F = benchmark("lammps_fibre")
+    with capsys.disabled():
+        print()
+        res = F.compare(800, str(tmp_path), 2, LMP["2025"], "plane", "mono")
+    for k in ("agglo", "lammps"):
+        assert res[k]["injected"] == 800 and 0.2 < res[k]["capture"] < 0.8
+    assert res["within"]
+
+
 def test_fibre_capture_on_two_ranks(tmp_path, capsys):
-    """The fibre scene in the LAMMPS-compatible mode (break at the force minimum), a short slice (16 particles
-    entering 10 um upstream of the fibre, 20 us), run by agglo and by LAMMPS 2025 on 2 ranks, each through its
+    """The fibre scene itself in the LAMMPS-compatible mode (break at the force minimum), a short slice (16
+    particles entering 10 um upstream of the fibre, 20 us), agglo against LAMMPS 2025 on 2 ranks, each through its
     summary (LAMMPS's imported): the same particles injected, every one deposited, escaped or airborne, and
     LAMMPS capturing no more than agglo beyond two combined binomial errors. Not equality: the fibre needs
-    fix wall/gran/region, which in LAMMPS 2025 drops JKR's hysteresis (test_wall_impacts_2025), so fewer
-    spheres stick to it (measured here 2/16 against 6/16; the full scene, 120 particles, in
-    benchmarks/lammps_fibre.py and docs/reports/lammps_fibre.txt)."""
+    fix wall/gran/region, which in LAMMPS 2025 drops JKR's hysteresis
+    (test_fibre_cylinder_impacts_lose_hysteresis_in_lammps_2025), so fewer spheres stick to it."""
     need("2025", 2)
     F = benchmark("lammps_fibre")
     d = F.compatible_scene(16)
