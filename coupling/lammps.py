@@ -56,7 +56,8 @@ Scene physics in LAMMPS commands (no Python in the loop):
   ``fix langevin`` is not used: its damping would act on top of the drag and it has no per-atom size
   dependence of the friction;
 - sources: agglo's sizes (particle k of source s from a generator seeded by (seed, s, k)) at agglo's check
-  steps (agglo.run.CHECK), placed by ``create_atoms random 1 SEED REGION overlap D maxtry 50``: LAMMPS's
+  steps (agglo.run.CHECK), placed by ``create_atoms random 1 SEED REGION overlap D maxtry 50`` (SEED hashed
+  from (seed, source, particle): consecutive seeds put LAMMPS's first draws on a lattice): LAMMPS's
   own uniform draw in the source region, redrawn up to 50 times while a centre lies within D = r + r_max
   (agglo redraws up to 50 times while the spheres overlap; placing agglo's first draw unchecked put
   spheres into each other in the plate scene, and the JKR repulsion shot them out at up to 11 m/s);
