@@ -550,7 +550,9 @@ def test_fibre_capture_on_two_ranks(tmp_path, capsys):
     summary (LAMMPS's imported): the same particles injected, every one deposited, escaped or airborne, and
     LAMMPS capturing no more than agglo beyond two combined binomial errors. Not equality: the fibre needs
     fix wall/gran/region, which in LAMMPS 2025 drops JKR's hysteresis
-    (test_fibre_cylinder_impacts_lose_hysteresis_in_lammps_2025), so fewer spheres stick to it."""
+    (test_fibre_cylinder_impacts_lose_hysteresis_in_lammps_2025), so fewer spheres stick to it (measured 6/16
+    against 1/16; in the whole scene, where most land on the deposit, 80/120 against 72/120,
+    docs/reports/lammps_fibre.txt)."""
     need("2025", 2)
     F = benchmark("lammps_fibre")
     d = F.compatible_scene(16)
