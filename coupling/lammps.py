@@ -26,7 +26,7 @@ Damping (agglo: ``eta_N = alpha(e0) sqrt(m k_N)``, ``k_N = 4/3 E* a``, Tsuji et 
   slow (re-)impacts near the sticking speed; fast impacts are then damped more than in agglo (e_n 0.04
   lower at 1 m/s for 1 um on steel and for 0.8 um ash pairs; matched at the fibre scene's 2U instead, an ash
   pair rebounded at 0.3 m/s with e_n 0.42 against agglo's 0.32; the fibre scene's capture did not depend on
-  it: 47 and 46 of 120 in LAMMPS, 69 in agglo, both with the old source-seed lattice; after its fix 72
+  it: 47 and 46 of 120 in LAMMPS (with the old source-seed lattice), 69 in agglo; after the fix 72
   against 80, docs/reports/lammps_fibre.txt).
   Elsewhere eta_LAMMPS/eta_agglo = sqrt(a/a_ref * m*_ref/m*): measured head-on e_n of the reference pair,
   each at its own V, within 0.024 of agglo's (tests/test_lammps.py prints the table); a scene with a wide
