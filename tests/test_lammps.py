@@ -551,7 +551,7 @@ def test_fibre_capture_on_two_ranks(tmp_path, capsys):
     LAMMPS capturing no more than agglo beyond two combined binomial errors. Not equality: the fibre needs
     fix wall/gran/region, which in LAMMPS 2025 drops JKR's hysteresis
     (test_fibre_cylinder_impacts_lose_hysteresis_in_lammps_2025), so fewer spheres stick to it (measured 6/16
-    against 1/16; in the whole scene, where most land on the deposit, 80/120 against 72/120,
+    against 1/16; the whole scene: 80/120 against 72/120, 244/300 against 188/300,
     docs/reports/lammps_fibre.txt)."""
     need("2025", 2)
     F = benchmark("lammps_fibre")
