@@ -103,13 +103,20 @@ def run_lammps(d, folder, run, ranks, lmp):
         return json.load(f)
 
 
-def compare(count, out, ranks=2, lmp=None, variant="plane", sizes="mono"):
-    """Both runs of ``variant`` ("plane": :func:`plane_scene` with ``sizes``, the comparison that should
-    agree; "fibre": the fibre scene itself, where LAMMPS's region wall drops JKR's hysteresis); returns a dict
-    of the numbers (and prints them)."""
+def compare(count, out, ranks=2, lmp=None, variant="plane", sizes=None):
+    """Both runs of ``variant`` ("plane": :func:`plane_scene`, the comparison that should agree; "fibre": the
+    fibre scene itself, where LAMMPS's region wall drops JKR's hysteresis) with ``sizes`` ("mono": the scene's
+    median radius; "lognormal": its distribution; None: mono for the plane, lognormal for the fibre); returns
+    a dict of the numbers (and prints them)."""
     lmp = lmp or os.path.join(os.path.dirname(sys.executable), "lmp")
     os.makedirs(out, exist_ok=True)
-    d = plane_scene(count or 800, sizes) if variant == "plane" else compatible_scene(count)
+    sizes = sizes or ("mono" if variant == "plane" else "lognormal")
+    if variant == "plane":
+        d = plane_scene(count or 800, sizes)
+    else:
+        d = compatible_scene(count)
+        if sizes == "mono":
+            d["sources"][0]["size"] = {"dist": "mono", "radius": d["sources"][0]["size"]["median"]}
     a = run_agglo(d, os.path.join(out, "agglo"))
     b = run_lammps(d, os.path.join(out, "lammps"), os.path.join(out, "lammps_run"), ranks, lmp)
     ea, sa = binomial(a["deposited"], a["particles_injected"])
@@ -117,14 +124,14 @@ def compare(count, out, ranks=2, lmp=None, variant="plane", sizes="mono"):
     comb = math.hypot(sa, sb)
     p = 0.5 * (ea + eb)
     need = math.ceil(2 * p * (1 - p) * (2 / 0.05) ** 2)
-    res = dict(variant=variant, sizes=sizes if variant == "plane" else "lognormal", count=a["particles_injected"],
+    res = dict(variant=variant, sizes=sizes, count=a["particles_injected"],
                agglo=dict(deposited=a["deposited"], injected=a["particles_injected"], escaped=a["escaped"],
                           capture=ea, error=sa),
                lammps=dict(deposited=b["deposited"], injected=b["particles_injected"], escaped=b["escaped"],
                            capture=eb, error=sb),
                difference=eb - ea, combined_error=comb, within=abs(eb - ea) <= 2 * comb,
                particles_for_0_05=need)
-    what = f"plane variant ({res['sizes']} sizes)" if variant == "plane" else "fibre scene"
+    what = f"{'plane variant' if variant == 'plane' else 'fibre scene'} ({sizes} sizes)"
     print(f"{what}, LAMMPS-compatible mode, {a['particles_injected']} particles: agglo captures {a['deposited']}/"
           f"{a['particles_injected']} = {ea:.3f} +- {sa:.3f}; LAMMPS 2025 on {ranks} ranks {b['deposited']}/"
           f"{b['particles_injected']} = {eb:.3f} +- {sb:.3f}; difference {eb - ea:+.3f} +- {comb:.3f} "
@@ -136,7 +143,7 @@ def compare(count, out, ranks=2, lmp=None, variant="plane", sizes="mono"):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--variant", choices=("plane", "fibre"), default="plane")
-    ap.add_argument("--sizes", choices=("mono", "lognormal"), default="mono", help="plane variant's sizes")
+    ap.add_argument("--sizes", choices=("mono", "lognormal"), help="default: plane mono, fibre lognormal")
     ap.add_argument("--count", type=int, default=None, help="particles (default: plane 800, fibre the scene's 120)")
     ap.add_argument("--ranks", type=int, default=2)
     ap.add_argument("--out", default="fibre_cmp")
