@@ -415,12 +415,11 @@ def export(scene, out, version=None):
     if version == "2025" and region_walls:
         differ.insert(0, f"WARNING: wall(s) {region_walls} (tilted plane or cylinder) need fix wall/gran/region, which "
                       "in LAMMPS 2025 loses JKR's hysteresis (it searches contacts within r + pulloff_distance(r, 0) "
-                      "= r: the sphere is let go where the surfaces part, not at the pull-off distance): fewer spheres "
-                      "stick to them than in agglo. Measured on the fibre scene's cylinder (0.8 um ash head-on, break "
+                      "= r: the sphere is let go where the surfaces part, not at the pull-off distance). Measured on the fibre scene's cylinder (0.8 um ash head-on, break "
                       "at F_min): undamped e_n 1.004 against agglo's 0.954 at 0.3 m/s; damped, LAMMPS rebounds at "
                       "0.20-0.25 m/s (e_n 0.16-0.35) where agglo sticks (sticking speed 0.185-0.20 m/s against "
-                      "0.25-0.30); capture on such walls is lower than agglo's (no valid mapping; axis-aligned "
-                      "planes use fix wall/gran, which keeps it)")
+                      "0.25-0.30): spheres near the sticking speed rebound from such walls in LAMMPS and stick in agglo "
+                      "(no valid mapping; axis-aligned planes use fix wall/gran, which keeps it)")
     if scene.flow is not None:
         differ.append("drag: evaluated with LAMMPS's half-step velocity each step (explicit)")
     if scene.brownian:
