@@ -84,7 +84,8 @@ def mpi_launcher(lmp):
     exe = os.path.join(os.path.dirname(lmp), "mpiexec")
     exe = exe if os.path.exists(exe) else "mpiexec"
     ver = subprocess.run([exe, "--version"], capture_output=True, text=True)
-    return [exe] + (["--allow-run-as-root"] if "open mpi" in (ver.stdout + ver.stderr).lower() else [])
+    banner = (ver.stdout + ver.stderr).lower()      # Debian's Open MPI names itself "OpenRTE"
+    return [exe] + (["--allow-run-as-root"] if "open mpi" in banner or "openrte" in banner else [])
 
 
 def time_lammps(npz, steps, threads):
