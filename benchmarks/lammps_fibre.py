@@ -21,11 +21,13 @@ import argparse
 import json
 import math
 import os
-import subprocess
 import sys
 import tomllib
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+from lammps_wall_impacts import run_exported  # noqa: E402  (benchmarks/lammps_wall_impacts.py)
+
 SCENE = os.path.join(HERE, os.pardir, "examples", "fibre_deposition.toml")
 
 
@@ -91,12 +93,7 @@ def run_lammps(d, folder, run, ranks, lmp):
     from agglo.scene import Scene
     from coupling.lammps import export
     export(Scene(d, source=SCENE), folder, version="2025")
-    cmd = [lmp, "-in", "in.agglo", "-log", "none"]
-    if ranks > 1:
-        cmd = [os.path.join(os.path.dirname(lmp), "mpiexec"), "-n", str(ranks)] + cmd
-    p = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, env=dict(os.environ, OMP_NUM_THREADS="1"))
-    if "NATOMS_END" not in p.stdout:
-        raise RuntimeError((p.stdout + p.stderr)[-2000:])
+    run_exported(folder, lmp, ranks, tail=2000)
     if main(["import", "lammps", folder, "--out", run]) != 0:
         raise RuntimeError("agglo import lammps failed")
     with open(os.path.join(run, "summary.json")) as f:

@@ -58,6 +58,18 @@ def impact_scene(v, theta, wall="plane", damping=True, rolling=True, source="w.t
                       models=models, output={"every": 30000}, stop={"steps": 30000}), source=source)
 
 
+def run_exported(folder, lmp, ranks=1, tail=1500):
+    """Run the exported deck ``folder/in.agglo`` with ``lmp`` (on ``ranks`` MPI ranks with the mpiexec beside
+    it); its stdout, or RuntimeError with the output's tail if the run did not reach the end."""
+    cmd = [lmp, "-in", "in.agglo", "-log", "none"]
+    if ranks > 1:
+        cmd = [os.path.join(os.path.dirname(lmp), "mpiexec"), "-n", str(ranks)] + cmd
+    p = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, env=dict(os.environ, OMP_NUM_THREADS="1"))
+    if "NATOMS_END" not in p.stdout:
+        raise RuntimeError((p.stdout + p.stderr)[-tail:])
+    return p.stdout
+
+
 def impact_lammps(folder, lmp, gen, v, theta, wall="plane", damping=True, rolling=True):
     """(e_n, e_t or None, stuck) of the exported impact run by ``lmp`` in ``folder``; wall "region" edits the
     deck to fix wall/gran/region."""
@@ -71,10 +83,7 @@ def impact_lammps(folder, lmp, gen, v, theta, wall="plane", damping=True, rollin
                       r"region wall0 plane 0 0 0 0 1 0\n\1/region \2 region wall0", deck)
         assert "wall/gran/region" in deck
         open(path, "w").write(deck)
-    p = subprocess.run([lmp, "-in", "in.agglo", "-log", "none"], cwd=folder, capture_output=True, text=True,
-                       env=dict(os.environ, OMP_NUM_THREADS="1"))
-    if "NATOMS_END" not in p.stdout:
-        raise RuntimeError((p.stdout + p.stderr)[-1500:])
+    run_exported(folder, lmp)
     fr = read_dump(os.path.join(folder, "dump.agglo"))[-1][1]
     k = int(np.argmin(fr["radius"]))
     th = math.radians(theta)
@@ -170,11 +179,6 @@ def fibre_impact_lammps(folder, lmp, v, r=0.8e-6, damping=True, ranks=1, wall="c
     from coupling.lammps_import import read_dump
     out = os.path.join(folder, "lmp")
     export(fibre_impact_scene(v, r, damping, os.path.join(folder, "f.toml"), wall=wall), out, version="2025")
-    cmd = [lmp, "-in", "in.agglo", "-log", "none"]
-    if ranks > 1:
-        cmd = [os.path.join(os.path.dirname(lmp), "mpiexec"), "-n", str(ranks)] + cmd
-    p = subprocess.run(cmd, cwd=out, capture_output=True, text=True, env=dict(os.environ, OMP_NUM_THREADS="1"))
-    if "NATOMS_END" not in p.stdout:
-        raise RuntimeError((p.stdout + p.stderr)[-1500:])
+    run_exported(out, lmp, ranks)
     fr = read_dump(os.path.join(out, "dump.agglo"))[-1][1]
     return _fibre_outcome([fr["x"][0], fr["y"][0]], fr["vx"][0], v, r, wall)
