@@ -9,40 +9,60 @@ constant local flow; gravity; Brownian force) with a step set by those forces, n
 tau_min = m C_c/(6 pi mu r) of the smallest particle (the drag relaxation time, which also sets the
 Brownian velocity's correlation time), t_flow the flow's time scale (cylinder R_c/U, stagnation and
 shear 1/rate, grid spacing/|u|max); without drag h = STEP_FRACTION r_min / v_max. A contact is an event
-inside the step, found in closed form along the step's chord (criteria.collisions_kernel): the sphere is
-placed at touch (no tunnelling, no overlap) and the fitted criterion (criteria.kernel.outcome_scalar)
-decides from the radii, materials and the normal and tangential speeds at touch. A stick fixes the sphere
-where it touched (it joins the deposit); a rebound leaves with the criterion's e_n and e_t.
+inside the step, found in closed form along the steps' chords (criteria.collisions_kernel) and taken in
+time order: the bodies are placed at touch (no tunnelling, no overlap) and the fitted criterion
+(criteria.kernel.outcome_scalar) decides from the two touching spheres' radii and materials and the normal
+and tangential speeds of their centres' relative velocity (each centre moving with its body: V + W x q).
+A stick fixes the body where it touched (it joins the deposit) or, between two free bodies, merges them
+into one rigid agglomerate that conserves linear and angular momentum exactly (centre of mass, summed mass,
+inertia tensor of the union of spheres about it, 2/5 m r^2 + parallel axes, W = I^-1 L); the merge is
+recorded as a bond of the two touching spheres, which the agglomerate analysis reads. A rebound leaves
+with the criterion's e_n and e_t: an impulse at the contact point turns the relative velocity of the two
+centres into the criterion's outgoing one (linear and angular momentum conserved; a single sphere's
+velocity changes by J/m exactly and its spin takes the impulse's moment).
 
 Targets and the radii given to the criterion:
-- walls (plane, box, cylinder): the flat-wall criterion (r2 = inf, the wall's material). For a fibre the
-  curvature is not passed (the criterion's API takes a sphere or a wall); the full DEM uses
-  R = r R_c/(r + R_c) there, so for r = 0.8 um on a 5 um fibre the criterion sees a 14 % larger R.
+- walls (plane, box, cylinder): the flat-wall criterion (r2 = inf, the wall's material); a fibre gets the
+  criterion's fibre form with the cylinder's radius.
 - deposited spheres: the pair criterion with both radii and materials, the deposited sphere held at rest
   (the deposit is rigid: the wall carries the momentum).
+- another free sphere or agglomerate: the pair criterion with the two touching spheres' radii.
+
+Agglomerates (rigid bodies of touching spheres): drag = the sum of the member spheres' Stokes-Cunningham
+drag, M / tau = sum_k 6 pi mu r_k / C_c(r_k), with the gas velocity at the centre of mass, acting there
+(exact exponential step), no hydrodynamic shielding between the spheres and no Schiller-Naumann factor
+(finite_re acts on single spheres only); Brownian: the body's velocity gets the exact Ornstein-Uhlenbeck
+spread sqrt(kT/M (1 - exp(-2h/tau))) (no rotational Brownian motion); rotation: torque-free over the step
+(L = I W conserved while I turns with the body), then the members' drag against the spin, implicit:
+(I + h D) W' = I W, D = sum_k beta_k (|q_k|^2 1 - q_k q_k^T) + 8 pi mu r_k^3/C_c 1. A whole agglomerate
+sticks to a wall or deposit (all its spheres become deposited) or rebounds from it as a rigid body.
 
 Left out, and why:
-- free particle-particle collisions (coagulation, and two free particles meeting in flight): free
-  particles do not see each other; a scene without walls (a coagulation box) is refused rather than run
-  wrongly. A free sphere that is inside another one when that one deposits is pushed out to touch (deepest
-  overlap first) and stuck there, as if it had met it (counted in the summary as
-  ``events.stuck_out_of_overlap``: 29 of 63 deposited on the demo's fibre, where rebounding particles
-  crowd in front of the fibre; 1.8 % on examples/plate_loading.toml); the push may leave a residual
-  overlap of a few per cent of a radius with a third sphere. Merging free agglomerates as rigid bodies
-  (linear and angular momentum conserved) is the next step.
+- restructuring of the deposit or of an agglomerate by later impacts, rolling or sliding of a stuck sphere
+  along the wall or the deposit: a stuck sphere never moves again (the criterion says whether it sticks,
+  not what the contact does afterwards). Porosity and coordination are therefore those of hit-and-stick
+  growth. For the same reason the DEM keys that act only on established contacts (models.rolling,
+  twisting, break_at) are accepted with another value and listed as not represented (the criterion keeps
+  the default DEM's fit): the coagulation example sets rolling = "none", break_at = "pulloff_force".
+- hydrodynamic shielding: the flow is the scene's flow past the bare wall; the deposit does not change it,
+  and an agglomerate's spheres feel the gas independently.
+- the spin of a single sphere does not enter the criterion (it was fitted on the centres' velocities).
+- the members of a rotating agglomerate move along straight chords within a step (their arcs differ by
+  O((W h)^2) of their distance from the centre): a touch is placed exactly, a member found inside a
+  deposited sphere is pushed out to touch and stuck (``events.stuck_out_of_overlap``), one found inside
+  another free body meets it at once (placed at touch). The step is not shortened for a fast spin (an
+  agglomerate that rebounds turned by up to 0.57 rad per step on examples/plate_loading.toml cut to
+  10000 particles; 753 overlaps were resolved so among its 100000 particles); sub-stepping such flights is the next step.
 - a touch with no normal approach speed at the touch point (the chord approaches while the velocity
   there has turned away) is a stick: it lies below any sticking velocity.
-- restructuring of the deposit by later impacts, rolling or sliding of a stuck sphere along the wall or
-  the deposit: a stuck sphere never moves again (the criterion says whether it sticks, not what the
-  contact does afterwards). Porosity and coordination are therefore those of hit-and-stick growth.
-- hydrodynamic shielding: the flow is the scene's flow past the bare wall; the deposit does not change it.
 - energy budget: there is no contact energy to tally (the criterion has no contact phase).
-- checkpoints: a criterion run is minutes long, so none are written; ``--resume`` is refused.
-The contact sub-model keys of ``[models]`` (damping, sliding, rolling, twisting, break_at, damping_mass)
-name the DEM that the criterion was fitted against: the defaults are accepted, any other value is refused
-(the fit does not represent it). ``scene.dt`` and ``scene.steps_per_period`` are DEM contact steps: not
-used here (said in the printed selection). ``stop.steps`` and ``output.every`` count DEM steps and are
-converted to physical time with the DEM step of the scene.
+The contact sub-model keys of ``[models]`` that change the impact (damping, sliding, damping_mass) name
+the DEM that the criterion was fitted against: the defaults are accepted, any other value is refused (the
+fit does not represent it). ``scene.dt`` and ``scene.steps_per_period`` are DEM contact steps: not used
+here (said in the printed selection). ``stop.steps``, ``output.every`` and ``output.checkpoint_every``
+count DEM steps and are converted to physical time with the DEM step of the scene; the step h is then
+shortened so that a whole number of steps ends at the stop time. Checkpoints and ``--resume``: see
+:class:`CriterionRun`.
 
 Outputs and analysis are the DEM run's (agglo.output, agglo.analysis), through a view of this model's
 state with the same attribute names as the engine's ``System``.
@@ -65,18 +85,27 @@ def _refuse(scene, key, value, why):
     raise InputError(f"{scene.src}: {key} = {value!r}: {why}")
 
 
+# contact sub-models that act only on established contacts (restructuring, break-up), which this model
+# leaves out: a scene's other choice is accepted and listed as not represented (the criterion keeps the
+# default DEM's fit); the others change the impact itself and are refused
+AFTER_CONTACT = ("rolling", "twisting", "break_at")
+
+
 def check(scene):
-    """Refuse scenes the criterion model cannot represent (one line naming file, key and value)."""
+    """Refuse scenes the criterion model cannot represent (one line naming file, key and value); returns
+    the accepted contact choices it does not represent (``models.KEY = VALUE`` strings)."""
     from agglo.contact import DEFAULT_SELECTION
-    if not scene.walls:
-        _refuse(scene, "walls", [], "collisions = \"criterion\" deposits on walls; free particle-particle "
-                "collisions (coagulation) are not modelled by it: use collisions = \"dem\"")
     models = scene.data.get("models", {})
     defaults = dict(DEFAULT_SELECTION, break_at="overlap", damping_mass="effective")
+    loose = []
     for key, val in models.items():
         if key != "collisions" and key in defaults and val != defaults[key]:
+            if key in AFTER_CONTACT:
+                loose.append(f"models.{key} = {val!r}")
+                continue
             _refuse(scene, f"models.{key}", val, f"the criterion was fitted against the default DEM "
                     f"({key} = {defaults[key]!r}); it does not represent this choice: use collisions = \"dem\"")
+    return loose
 
 
 def dem_dt(scene):
@@ -93,7 +122,7 @@ class DepositView:
         self.count = int(model.n_next[0])
         self.alive = (st == 1) | (st == 2)
         self.x, self.v, self.r = model.x, model.v, model.r
-        self.w = np.zeros_like(model.x)
+        self.w = model.W[model.bid]
         self.invm = 1.0 / model.m
         self.wgeom = model.wgeom
         sc = model.scene
@@ -118,7 +147,7 @@ class CriterionModel:
         from agglo.walls import PLANE
         from criteria.formula import coefficients, groups_of
         from criteria.kernel import FIBRE, GROUP_NAMES, SPHERE, WALL
-        check(scene)
+        self.not_represented = check(scene)
         self.scene, self.always_stick = scene, bool(always_stick)
         self.wgeom = np.array(scene.walls, np.float64).reshape(-1, 8)
         self.wmat = np.array(scene.wall_mats, np.int64)
@@ -151,6 +180,19 @@ class CriterionModel:
         self.glo, self.cell = scene.lo.astype(np.float64), L / self.nc
         self.head = -np.ones(int(self.nc.prod()), np.int64)
         self.nxt = -np.ones(N, np.int64)
+        self.tdep = np.zeros(N)
+        # rigid bodies (a free sphere or agglomerate, by the index of its first member): members, centre of
+        # mass, velocity, spin, inertia tensor (world frame), mass, member offsets from the centre
+        self.bid, self.mnext, self.nmem = np.arange(N), -np.ones(N, np.int64), np.ones(N, np.int64)
+        self.X, self.V, self.W, self.q = (np.zeros((N, 3)) for _ in range(4))
+        self.I, self.M = np.zeros((N, 3, 3)), self.m.copy()
+        # scratch of a step: the free members' grid, the flights, the pending events
+        self.fhead, self.fnext = -np.ones(int(self.nc.prod()), np.int64), -np.ones(N, np.int64)
+        self.fcells, self.nfc = np.zeros(N, np.int64), np.zeros(1, np.int64)
+        self.ch, self.chI, self.chR = np.zeros((N, 6, 3)), np.zeros((N, 3, 3)), np.zeros((N, 3, 3))
+        self.chs, self.xs, self.xe, self.xg = np.zeros((N, 3)), np.zeros((N, 3)), np.zeros((N, 3)), np.zeros((N, 3))
+        self.evt = np.full(N, 2.0)
+        self.evk, self.evp, self.evm, self.nev, self.mark = (np.zeros(N, np.int64) for _ in range(5))
         self.step = 0
         # the step from the forces
         has_drag = scene.flow is not None
@@ -230,13 +272,17 @@ class CriterionModel:
     def advance(self, nsteps):
         from criteria.collisions_kernel import advance
         sc = self.scene
+        self.mark[:] = 0
         self.step = advance(int(nsteps), self.step, self.h, self.t_inject, self.n_next, self.x, self.v, self.r,
-                            self.m, self.mat, self.state, self.free, self.nfree, self.head, self.nxt, self.glo,
-                            self.cell, self.nc, self.rdep, sc.periodic, sc.lo, sc.hi, sc.hi - sc.lo, sc.outflow,
-                            self.wgeom, self.wmat, self.flow, self.fp, self.grid, self.gas, self.gvec,
-                            self.has_drag, sc.finite_re and self.has_drag, sc.brownian and self.has_drag,
-                            sc.seed, self.gpart, self.gwall, self.coef, self.always_stick, self.ci, self.cj, self.ncon,
-                            self.counts)
+                            self.m, self.mat, self.state, self.free, self.nfree, self.head, self.nxt, self.tdep,
+                            self.fhead, self.fnext, self.fcells, self.nfc, self.glo, self.cell, self.nc, self.rdep,
+                            sc.periodic, sc.lo, sc.hi, sc.hi - sc.lo, sc.outflow, self.wgeom, self.wmat, self.flow,
+                            self.fp, self.grid, self.gas, self.gvec, self.has_drag, sc.finite_re and self.has_drag,
+                            sc.brownian and self.has_drag, sc.seed, self.gpart, self.gwall, self.coef,
+                            self.always_stick, self.ci, self.cj, self.ncon, self.counts,
+                            self.X, self.V, self.W, self.I, self.M, self.q, self.bid, self.mnext, self.nmem,
+                            self.ch, self.chI, self.chR, self.chs, self.xs, self.xe, self.xg, self.evt, self.evk,
+                            self.evp, self.evm, self.nev, self.mark)
 
     def exhausted(self):
         return self.n_next[0] >= len(self.r) and self.nfree[0] == 0
@@ -251,14 +297,25 @@ class CriterionModel:
                     sticks_on_deposit=int(c[K.C_STICK_PART]), rebounds=int(c[K.C_REBOUND]),
                     escaped=int(c[K.C_ESCAPED]), blocked_injections=int(c[K.C_BLOCKED]),
                     truncated_steps=int(c[K.C_TRUNCATED]), injected=int(c[K.C_INJECTED]),
-                    stuck_out_of_overlap=int(c[K.C_OVERLAP]))
+                    stuck_out_of_overlap=int(c[K.C_OVERLAP]), merges=int(c[K.C_MERGE]))
+
+
+# the model's state between steps (what a checkpoint holds); the rest is rebuilt from the scene or each step
+STATE = ("x", "v", "state", "free", "nfree", "n_next", "head", "nxt", "tdep", "ci", "cj", "ncon", "counts", "rdep",
+         "bid", "mnext", "nmem", "X", "V", "W", "I", "M", "q")
+CHECKPOINT_VERSION = 1
 
 
 class CriterionRun:
-    """The run loop of the criterion model: frames, progress, summary, using agglo's writers and analysis."""
+    """The run loop of the criterion model: frames, progress, checkpoints, summary, using agglo's writers
+    and analysis. Checkpoints follow agglo.run: output.checkpoint_every (DEM steps, converted to this model's
+    steps) writes OUT/checkpoint.h5 atomically with the format version, the scene's physics (and this
+    model's step) and a SHA-256 of the rest; ``resume=True`` refuses, with one line, an unreadable file,
+    another version or model, a checksum mismatch, another physics, or a state of the wrong shapes, and
+    continues bit for bit."""
 
-    def __init__(self, scene, out, progress=True, stream=sys.stderr, always_stick=False):
-        self.scene, self.out, self.progress, self.stream = scene, out, progress, stream
+    def __init__(self, scene, out, progress=True, stream=sys.stderr, always_stick=False, resume=False):
+        self.scene, self.out, self.progress, self.stream, self.resume = scene, out, progress, stream, resume
         self.wall0 = time.perf_counter()
         self.model = CriterionModel(scene, always_stick=always_stick)
         ddt = dem_dt(scene)
@@ -266,26 +323,52 @@ class CriterionRun:
         if scene.stop_steps is not None:
             self.t_end = min(self.t_end, scene.stop_steps * ddt)
         self.total = max(1, int(math.ceil(self.t_end / self.model.h * (1 - 1e-12))))
+        self.model.h = self.t_end / self.total          # a whole number of steps ends at the stop time
+        self.physics = dict(scene.physics(ddt), collisions="criterion", criterion_dt=self.model.h,
+                            always_stick=bool(always_stick))
+        if resume:          # refuse a damaged or foreign checkpoint before running anything
+            self._verified()
         every = max(1, int(round(max(scene.out_every * ddt, self.t_end / 50) / self.model.h)))
         self.every = every
         self.keep_every = max(every, int(math.ceil(self.total / FRAMES)))
+        self.ck_every = max(1, int(round(scene.checkpoint_every * ddt / self.model.h))) \
+            if scene.checkpoint_every else 0
         self.frames, self.series = [], []
         self.last_print = 0.0
         self.report = dict(scene=scene.name, collisions="criterion", dt=self.model.h, dt_from=self.model.h_from,
                            flow=scene.flow, walls=len(scene.walls), sources=len(scene.sources),
-                           capacity=len(self.model.r),
-                           ignored=[k for k, on in (("scene.dt (a DEM contact step)", scene.dt is not None),
-                                                    ("output.checkpoint_every (no checkpoints)",
-                                                     bool(scene.checkpoint_every))) if on])
+                           capacity=len(self.model.r), checkpoint_every_steps=self.ck_every,
+                           not_represented=self.model.not_represented,
+                           ignored=["scene.dt (a DEM contact step)"] if scene.dt is not None else [])
+
+    @property
+    def checkpoint_path(self):
+        return os.path.join(self.out, "checkpoint.h5")
 
     def injected(self):
         from criteria.collisions_kernel import C_INJECTED
         return int(self.model.counts[C_INJECTED])
 
     def run(self):
+        from agglo.errors import InputError
+        from agglo.io import LOCK_NAME, folder_lock
+        from agglo.run import OWN_PART
+        if os.path.isdir(self.out) and os.listdir(self.out) and not os.path.exists(os.path.join(self.out, LOCK_NAME)):
+            raise InputError(f"--out {self.out} holds files agglo did not write (no {LOCK_NAME}); choose a new or "
+                             "empty folder: a run never writes among a user's files")
+        with folder_lock(self.out):
+            for f in os.listdir(self.out):          # our own temporary files left by a killed run
+                if OWN_PART.match(f):
+                    os.remove(os.path.join(self.out, f))
+            if self.resume:
+                self._load()
+            return self._loop()
+
+    def _loop(self):
         m, sc = self.model, self.scene
-        os.makedirs(self.out, exist_ok=True)
-        self._frame()
+        if not self.resume:
+            self._frame()
+        nxt_of = lambda every: ((m.step // every) + 1) * every
         chunk, reason = 16, None
         while True:
             if m.step >= self.total:
@@ -294,17 +377,103 @@ class CriterionRun:
             if (sc.stop_injected or sc.stop_settled) and m.exhausted():
                 reason = "injected and settled" if sc.stop_injected else "settled"
                 break
-            nxt = min(((m.step // self.every) + 1) * self.every, self.total, m.step + chunk)
+            nxt = min(nxt_of(self.every), self.total, m.step + chunk,
+                      nxt_of(self.ck_every) if self.ck_every else self.total)
             t0 = time.perf_counter()
             m.advance(nxt - m.step)
             el = time.perf_counter() - t0
             chunk = int(min(max(1, chunk * (2 if el < 0.25 else 0.5 if el > 1.0 else 1)), 1 << 20))
             if m.step % self.every == 0:
                 self._frame()
+            if self.ck_every and m.step % self.ck_every == 0:
+                self._save()
             self._print()
         if self.frames[-1][0] != m.time:
             self._frame(force_keep=True)
+        elif self.series[-1]["step"] != m.step:         # the HDF5 series always ends with the final state
+            self._frame(force_keep=True, vtk=False)
         return self._finish(reason)
+
+    # ------------------------------------------------------------------ checkpoints
+    def _save(self):
+        import hashlib
+        import json
+        from agglo.output import write_h5
+        from agglo.run import checksum
+        m = self.model
+        phys = json.dumps(self.physics)
+        meta = dict(version=CHECKPOINT_VERSION, model="criterion", step=m.step, frames=json.dumps(self.frames),
+                    scene=self.scene.name, physics=phys, physics_sha256=hashlib.sha256(phys.encode()).hexdigest())
+        series = {f"series_{i:05d}": dict(fr, _attrs=dict(time=fr["time"], step=fr["step"])) for i, fr in
+                  enumerate(self.series)}
+        groups = dict(state=dict({k: getattr(m, k) for k in STATE}, _attrs=meta), **series)
+        meta["checksum"] = checksum(groups)
+        write_h5(self.checkpoint_path, groups)
+
+    def _refuse(self, msg):
+        from agglo.errors import InputError
+        raise InputError(f"--resume: {self.checkpoint_path}: {msg}")
+
+    def _verified(self):
+        """The checkpoint's groups, once it proved readable, complete, undamaged, of this model and physics,
+        and of this scene's shapes."""
+        import json
+        from agglo.output import read_h5
+        from agglo.run import checksum, first_difference
+        path = self.checkpoint_path
+        if not os.path.isfile(path):
+            self._refuse("no checkpoint (set output.checkpoint_every to write one)")
+        try:
+            d = read_h5(path)
+        except Exception as e:          # any damage: h5py/HDF5 raise OSError, KeyError, ValueError, ...
+            self._refuse(f"unreadable, truncated or not a checkpoint ({type(e).__name__}: "
+                         f"{' '.join(str(e).split())[:100]})")
+        st = d.get("state")
+        meta = dict(st.get("_attrs", {})) if isinstance(st, dict) else {}
+        if meta.get("model") != "criterion":
+            self._refuse("not a checkpoint of the criterion model (resume it with the collision model that "
+                         "wrote it)")
+        if meta.get("version") != CHECKPOINT_VERSION:
+            self._refuse(f"format version {meta.get('version')!r}; this agglo reads version {CHECKPOINT_VERSION} "
+                         "(rerun from the start)")
+        missing = [k for k in STATE if k not in st]
+        if missing:
+            self._refuse(f"incomplete: no {', '.join(missing)}")
+        if meta.pop("checksum", None) != checksum(d):
+            self._refuse("checksum mismatch: the file was changed or damaged after it was written")
+        try:
+            then = json.loads(meta["physics"])
+        except (KeyError, ValueError, TypeError):
+            self._refuse("no readable scene physics")
+        now = json.loads(json.dumps(self.physics))
+        if then != now:
+            where, a, b = first_difference(then, now)
+            self._refuse(f"written for another scene: {where} was {a!r}, the scene now gives {b!r} "
+                         "(resume needs the same physics; start a new run for the edited scene)")
+        m = self.model
+        for k in STATE:
+            want, got = getattr(m, k), np.asarray(st[k])
+            if got.shape != want.shape or got.dtype != want.dtype:
+                self._refuse(f"state fails its invariants: {k} is {got.dtype}{list(got.shape)}, the scene needs "
+                             f"{want.dtype}{list(want.shape)}")
+        step = meta.get("step")
+        if not isinstance(step, (int, np.integer)) or step < 0:
+            self._refuse(f"state fails its invariants: step {step!r}")
+        return d
+
+    def _load(self):
+        import json
+        d = self._verified()
+        st, m = d["state"], self.model
+        for k in STATE:
+            getattr(m, k)[...] = st[k]
+        m.step = int(st["_attrs"]["step"])
+        self.frames = [tuple(f) for f in json.loads(st["_attrs"]["frames"])]
+        self.series = []
+        for key in sorted(k for k in d if k.startswith("series_")):
+            fr = d[key]
+            at = fr.pop("_attrs")
+            self.series.append(dict(fr, time=float(at["time"]), step=int(at["step"])))
 
     def _print(self, force=False):
         if not self.progress:
@@ -323,7 +492,7 @@ class CriterionRun:
                           f"rebounds {c['rebounds']}  ETA {eta:6.1f} s   ")
         self.stream.flush()
 
-    def _frame(self, force_keep=False):
+    def _frame(self, force_keep=False, vtk=True):
         from agglo.analysis import analyse
         from agglo.output import write_pvd, write_vtu
         m, sc = self.model, self.scene
@@ -332,7 +501,7 @@ class CriterionRun:
         a = np.nonzero(v.alive)[0]
         k = len(self.frames)
         name = None
-        if sc.out_vtk:
+        if sc.out_vtk and vtk:
             lines = None
             if sc.out_contacts and len(v.pairs):
                 remap = -np.ones(v.N, np.int64)
@@ -343,7 +512,8 @@ class CriterionRun:
                 radius=m.r[a], velocity=m.v[a], spin=v.w[a], agglomerate_id=lab["agglomerate"][a],
                 coordination=lab["coordination"][a], deposited=lab["deposited"][a].astype(np.int64)), lines)
             write_pvd(os.path.join(self.out, "frames.pvd"), self.frames + [(m.time, name)])
-        self.frames.append((m.time, name))
+        if vtk:
+            self.frames.append((m.time, name))
         if force_keep or m.step % self.keep_every == 0:
             self.series.append(dict(time=m.time, step=m.step, id=a, x=m.x[a].copy(), v=m.v[a].copy(),
                                     w=v.w[a].copy(), r=m.r[a].copy(), rho=m.m[a] / (4 / 3 * np.pi * m.r[a] ** 3),
@@ -375,25 +545,22 @@ class CriterionRun:
         return summary
 
 
-def run(scene, out, progress=True, always_stick=False):
+def run(scene, out, progress=True, always_stick=False, resume=False):
     """Run a scene with the criterion model; returns the summary dict (also in OUT/summary.json)."""
-    return CriterionRun(scene, out, progress=progress, always_stick=always_stick).run()
+    return CriterionRun(scene, out, progress=progress, always_stick=always_stick, resume=resume).run()
 
 
 def run_cli(scene, args):
     """``agglo run SCENE --collisions criterion``: the selection line, the progress line, the summary."""
     import json
-    from agglo.errors import InputError
-    if args.resume:
-        raise InputError(f"{scene.src}: --resume: the criterion model writes no checkpoints (runs are minutes "
-                         f"long); run again without --resume")
-    r = CriterionRun(scene, args.out, progress=not args.quiet, always_stick=False)
+    r = CriterionRun(scene, args.out, progress=not args.quiet, always_stick=False, resume=args.resume)
     rep = r.report
     if not args.quiet:
         print(f"scene {rep['scene']}: collisions = criterion; dt = {rep['dt']:.3e} s ({STEP_FRACTION:g} x "
               f"{rep['dt_from']}); flow {rep['flow']}; {rep['walls']} wall(s), {rep['sources']} source(s), "
-              f"{rep['capacity']} particles" + (f"; not used: {', '.join(rep['ignored'])}" if rep['ignored'] else ""),
-              flush=True)
+              f"{rep['capacity']} particles" + (f"; not used: {', '.join(rep['ignored'])}" if rep['ignored'] else "")
+              + (f"; not represented (the default DEM's fit is used): {', '.join(rep['not_represented'])}"
+                 if rep['not_represented'] else ""), flush=True)
     s = r.run()
     if args.json:
         print(json.dumps(s, indent=2, default=str))
