@@ -24,31 +24,33 @@ from .contact import layout as L
 from .contact.jkr import bond_reach
 from .contact.wrench import NW as NMECH, W_ND, W_NEL, W_QD, W_QS, W_RD, W_RS, W_TD, W_TF, W_TS
 from .fluid import FLOWS
+from .materials import M_E, M_GAMMA, M_NU, material_table
 from .partition import PB, carry_history, cell_counts, pair_list, particle_pairs
+from .state import (NREL, NSLIP, NTOT, TOT_HYST, TOT_IN, TOT_OUT, TOT_ROLL, TOT_SLIDE, TOT_SPRING, TOT_STIFF,
+                    TOT_TWIST, TRAV_REBUILD, W_BODY, Field, Pairs, Particles, Tallies, Walls)
 
 
 SERIAL_BELOW = 4000     # live particles below which one thread is faster than two (measured here: 3000 vs 6000)
 
 
 class System:
-    """All arrays of a many-body run plus the compiled kernel of its scene's pieces."""
+    """All arrays of a many-body run, in the named containers of agglo/state.py, plus the compiled kernel of
+    its scene's pieces: ``particles`` (Particles), ``pair_list`` (Pairs), ``wall_contacts`` (Walls),
+    ``tallies`` (Tallies), ``field`` (Field). The arrays are also readable under their flat names
+    (:data:`VIEWS`: ``s.x``, ``s.ph`` = ``s.pair_list.h``, ``s.wh`` = ``s.wall_contacts.h``, ...)."""
 
     def __init__(self, capacity, materials, box_lo, box_hi, periodic, walls=(), wall_materials=(),
                  sel=None, flow=None, flow_params=(), grid=None, gravity=None, gas=None, brownian=False,
                  finite_re=False, break_at="overlap", damping_mass="effective", dt=1e-9, skin=None, seed=0):
         from .contact import DEFAULT_SELECTION
         from .kernels import generate
-        from .materials import MATERIAL_FIELDS
         self.N = int(capacity)
-        self.mp = np.array([[getattr(m, k) for k in MATERIAL_FIELDS] for m in materials], dtype=np.float64)
-        self.lo = np.asarray(box_lo, float)
-        self.hi = np.asarray(box_hi, float)
-        self.Lb = self.hi - self.lo
-        self.periodic = np.asarray(periodic, dtype=np.bool_)
-        self.wgeom = np.array(walls, dtype=np.float64).reshape(-1, 8)
-        self.wmat = np.array(wall_materials, dtype=np.int64).reshape(-1)
+        lo = np.asarray(box_lo, float)
+        hi = np.asarray(box_hi, float)
+        self.hi = hi
+        wgeom = np.array(walls, dtype=np.float64).reshape(-1, 8)
         self.sel = dict(sel or DEFAULT_SELECTION)
-        self.pieces = dict(walls=len(self.wgeom) > 0, gravity=gravity is not None, drag=flow is not None,
+        self.pieces = dict(walls=len(wgeom) > 0, gravity=gravity is not None, drag=flow is not None,
                            brownian=bool(brownian), finite_re=bool(finite_re and flow is not None))
         self.kernel = generate(
             "many", self.sel, functions={"flow": FLOWS[flow or "uniform"]},
@@ -57,44 +59,37 @@ class System:
             HAS_BODY=self.pieces["gravity"] or self.pieces["drag"] or self.pieces["brownian"],
             BREAK_OVERLAP=break_at == "overlap", DAMP_FACTOR=math.sqrt(2.0) if damping_mass == "particle" else 1.0)
         self.flow = flow
-        self.fp = np.array(flow_params, dtype=np.float64).reshape(-1) if flow else np.zeros(3)
-        self.grid = np.asarray(grid, dtype=np.float64) if grid is not None else np.zeros((2, 2, 2, 3))
-        self.gvec = np.asarray(gravity if gravity is not None else (0, 0, 0), float)
-        self.gas = np.asarray(gas if gas is not None else (1.81e-5, 66e-9, 1.2, 293.15), float)  # mu, mfp, rho, T
+        self.field = Field(
+            mp=material_table(materials), lo=lo, Lb=hi - lo, periodic=np.asarray(periodic, dtype=np.bool_),
+            gvec=np.asarray(gravity if gravity is not None else (0, 0, 0), float),
+            fp=np.array(flow_params, dtype=np.float64).reshape(-1) if flow else np.zeros(3),
+            grid=np.asarray(grid, dtype=np.float64) if grid is not None else np.zeros((2, 2, 2, 3)),
+            gas=np.asarray(gas if gas is not None else (1.81e-5, 66e-9, 1.2, 293.15), float),  # GAS_MU .. GAS_T
+            seed=int(seed))
         self.dt = float(dt)
-        self.seed = int(seed)
         self.skin = skin
-        N, NWl = self.N, len(self.wgeom)
+        N, NWl = self.N, len(wgeom)
         z3 = lambda: np.zeros((N, 3))
-        self.x, self.v, self.w, self.F, self.T, self.fb = z3(), z3(), z3(), z3(), z3(), z3()
-        self.r = np.ones(N)
-        self.invm = np.ones(N)
-        self.invI = np.ones(N)
-        self.mat = np.zeros(N, np.int64)
-        self.alive = np.zeros(N, np.bool_)
-        self.wh = np.zeros((N, NWl, L.NH))
-        self.wpp = np.zeros((N, NWl, L.NP))
-        self.wg = np.zeros((N, NWl, L.NG))
-        self.wn = np.zeros((N, NWl, 3))
-        self.wrel = np.zeros((N, NWl, 2))
-        self.wslip = np.zeros((N, NWl, 4))
-        self.dbuf = np.zeros(N)
+        self.particles = Particles(x=z3(), v=z3(), w=z3(), F=z3(), T=z3(), fb=z3(), r=np.ones(N), invm=np.ones(N),
+                                   invI=np.ones(N), mat=np.zeros(N, np.int64), alive=np.zeros(N, np.bool_), xref=z3())
         # per-block wall/body power sums (only when the scene has walls or body forces)
-        self.wpart = np.zeros(((N + PB - 1) // PB if self.pieces["walls"] or self.pieces["gravity"]
-                               or self.pieces["drag"] or self.pieces["brownian"] else 0, NMECH + 1))
-        self.trav = np.zeros(2)         # displacement bound since the last list build; rebuild flag
-        self.pairs = np.zeros((0, 2), np.int64)
-        self._alloc_pairs(0)
-        self.xref = self.x.copy()
+        nbw = (N + PB - 1) // PB if self.pieces["walls"] or self.pieces["gravity"] or self.pieces["drag"] \
+            or self.pieces["brownian"] else 0
+        self.wall_contacts = Walls(
+            geom=wgeom, mat=np.array(wall_materials, dtype=np.int64).reshape(-1), h=np.zeros((N, NWl, L.NH)),
+            p=np.zeros((N, NWl, L.NP)), g=np.zeros((N, NWl, L.NG)), n=np.zeros((N, NWl, 3)),
+            rel=np.zeros((N, NWl, NREL)), slip=np.zeros((N, NWl, NSLIP)), part=np.zeros((nbw, NMECH + 1)))
+        self.tallies = Tallies(work=np.zeros(NMECH + 1), totals=np.zeros(NTOT), trav=np.zeros(2), dbuf=np.zeros(N))
+        self.pair_list = self.new_pairs(np.zeros((0, 2), np.int64))
         self.step = 0
         self.time = 0.0
-        self.work = np.zeros(NMECH + 1)
-        # released hysteresis, released springs, slide, roll, twist, stiffness, energy out (removed
-        # particles), energy in (injected particles)
-        self.totals = np.zeros(8)
         self.ke0 = None
         self.rebuilds = 0
         self.count = 0                  # particles ever added
+
+    @property
+    def seed(self):
+        return self.field.seed
 
     # ------------------------------------------------------------------ particles
     def add(self, x, v, r, rho, mat=0, w=None):
@@ -114,7 +109,7 @@ class System:
         self.alive[idx] = True
         self.count += n
         if self.ke0 is not None:        # injected during the run: its kinetic energy enters the budget
-            self.totals[7] += float(0.5 * ((self.v[idx] ** 2).sum(1) * m).sum())
+            self.totals[TOT_IN] += float(0.5 * ((self.v[idx] ** 2).sum(1) * m).sum())
         self.rebuild()
         return idx
 
@@ -134,7 +129,7 @@ class System:
         if self.wh.shape[1]:
             wb = self.wh[idx][..., L.H_BOND] > 0
             out += self.wg[idx][wb][:, [L.G_UN, L.G_UT, L.G_UR, L.G_UQ]].sum()
-        self.totals[6] += float(out)
+        self.totals[TOT_OUT] += float(out)
         self.alive[idx] = False
         self.v[idx] = 0.0
         self.w[idx] = 0.0
@@ -147,8 +142,9 @@ class System:
         """Gap up to which a pair is listed: the largest JKR break distance, with margin, plus the skin."""
         live = self.r[self.alive] if self.alive.any() else self.r[:1]
         rmax = float(live.max())
-        gmax = float(self.mp[:, 3].max())
-        Emin = float((self.mp[:, 0] / (1 - self.mp[:, 1] ** 2)).min()) / 2
+        mp = self.mp
+        gmax = float(mp[:, M_GAMMA].max())
+        Emin = float((mp[:, M_E] / (1 - mp[:, M_NU] ** 2)).min()) / 2
         # delta_C grows with R and gamma and falls with E*: the largest equal pair of the softest,
         # stickiest material bounds it
         dC = bond_reach(rmax / 2, Emin, gmax)
@@ -156,18 +152,15 @@ class System:
             self.skin = max(0.1 * rmax, 4 * dC)
         return 1.5 * dC + self.skin, rmax
 
-    def _alloc_pairs(self, P):
-        self.ph = np.zeros((P, L.NH))
-        self.pp = np.zeros((P, L.NP))
-        self.pg = np.zeros((P, L.NG))
-        self.pn = np.zeros((P, 3))
-        self.pf = np.zeros((P, 3))
-        self.pti = np.zeros((P, 3))
-        self.ptj = np.zeros((P, 3))
-        self.prel = np.zeros((P, 2))
-        self.pslip = np.zeros((P, 4))
-        self.ppart = np.zeros(((P + PB - 1) // PB, NMECH))      # per-block power sums
-        self.pbond = np.zeros(P, np.bool_)                       # = ph[:, H_BOND] > 0, kept by pair_pass
+    def new_pairs(self, ij, csr=None):
+        """A Pairs container for the listed pairs ``ij`` (P, 2), zeroed (history carried by the caller)."""
+        P = len(ij)
+        start, idx, sgn = csr if csr is not None else particle_pairs(ij, self.N)
+        return Pairs(ij=ij, h=np.zeros((P, L.NH)), p=np.zeros((P, L.NP)), g=np.zeros((P, L.NG)), n=np.zeros((P, 3)),
+                     f=np.zeros((P, 3)), ti=np.zeros((P, 3)), tj=np.zeros((P, 3)), rel=np.zeros((P, NREL)),
+                     slip=np.zeros((P, NSLIP)), bond=np.zeros(P, np.bool_),   # bond = h[:, H_BOND] > 0 (pair_pass)
+                     part=np.zeros(((P + PB - 1) // PB, NMECH)),              # per-block power sums
+                     start=start, idx=idx, sgn=sgn)
 
     def rebuild(self):
         reach, rmax = self.reach()
@@ -178,30 +171,27 @@ class System:
                                  f"interaction cutoff {cell:.3g} m (2 r_max + break reach + skin)")
         nc = cell_counts(self.Lb, self.periodic, cell, int(self.alive.sum()))
         new = pair_list(self.x, self.r, self.alive, self.lo, self.Lb, self.periodic, reach, nc)
-        old = (self.pairs, self.ph, self.pp, self.pg, self.pn)
         self.fold_pair_tallies()
-        self.pairs = new
-        P = len(new)
-        self._alloc_pairs(P)
-        for src, dst in ((old[1], self.ph), (old[2], self.pp), (old[3], self.pg), (old[4], self.pn)):
-            carry_history(old[0], src, new, self.N, dst)
-        self.pbond[:] = self.ph[:, L.H_BOND] > 0
-        lost = int(old[1][:, L.H_BOND].sum() - self.ph[:, L.H_BOND].sum()) if len(old[1]) else 0
+        old = self.pair_list
+        C = self.new_pairs(new)
+        for src, dst in ((old.h, C.h), (old.p, C.p), (old.g, C.g), (old.n, C.n)):
+            carry_history(old.ij, src, new, self.N, dst)
+        C.bond[:] = C.h[:, L.H_BOND] > 0
+        lost = int(old.h[:, L.H_BOND].sum() - C.h[:, L.H_BOND].sum()) if len(old.h) else 0
         if lost:
             raise RuntimeError(f"{lost} bonded pairs fell out of the neighbour list (cutoff too short)")
-        self.csr = particle_pairs(new, self.N)
-        self.xref = self.x.copy()
+        self.pair_list = C
+        self.xref[:] = self.x
         self.trav[:] = 0.0
         self.rebuilds += 1
 
     def fold_pair_tallies(self):
-        self.totals[0] += self.prel[:, 0].sum() + self.wrel[..., 0].sum()
-        self.totals[1] += self.prel[:, 1].sum() + self.wrel[..., 1].sum()
-        self.totals[2:6] += self.pslip.sum(0) + self.wslip.reshape(-1, 4).sum(0)
-        self.prel[:] = 0
-        self.pslip[:] = 0
-        self.wrel[:] = 0
-        self.wslip[:] = 0
+        C, W, t = self.pair_list, self.wall_contacts, self.totals
+        t[TOT_HYST] += C.rel[:, 0].sum() + W.rel[..., 0].sum()
+        t[TOT_SPRING] += C.rel[:, 1].sum() + W.rel[..., 1].sum()
+        t[TOT_SLIDE:TOT_SLIDE + NSLIP] += C.slip.sum(0) + W.slip.reshape(-1, NSLIP).sum(0)
+        for a in (C.rel, C.slip, W.rel, W.slip):
+            a[:] = 0
 
     # ------------------------------------------------------------------ time stepping
     def run(self, nsteps):
@@ -225,32 +215,22 @@ class System:
         done = 0
         k = self.kernel
         while done < nsteps:
-            s = k.advance(nsteps - done, self.step, self.dt, self.skin, self.x, self.v, self.w, self.F, self.T,
-                          self.fb, self.r, self.invm, self.invI, self.mat, self.alive, self.mp, self.pairs,
-                          self.ph, self.pp, self.pg, self.pn, *self.csr, self.pf, self.pti, self.ptj, self.prel,
-                          self.pslip, self.wgeom, self.wmat, self.wh, self.wpp, self.wg, self.wn, self.wrel,
-                          self.wslip, self.gvec, self.fp, self.grid, self.gas, self.seed, self.lo, self.Lb,
-                          self.periodic, self.xref, self.work, self.dbuf, self.ppart, self.wpart, self.trav,
-                          self.pbond)
+            s = k.advance(nsteps - done, self.step, self.dt, self.skin, self.particles, self.pair_list,
+                          self.wall_contacts, self.tallies, self.field)
             done += s
             self.step += s
             self.time = self.step * self.dt
-            if self.trav[1]:
+            if self.trav[TRAV_REBUILD]:
                 self.rebuild()
 
     def _first_forces(self):
         """Forces at the initial state: both passes with no kick and no spring advance (dt = 0 there)."""
         k = self.kernel
         zero = np.zeros_like(self.F)
-        k.pair_pass(self.x, self.v, self.w, zero, zero, self.invm, self.invI, 0.0, self.r, self.mat, self.mp,
-                    self.pairs, self.ph, self.pp, self.pg, self.pn, self.lo, self.Lb, self.periodic, 0.0, self.pf,
-                    self.pti, self.ptj, self.prel, self.pslip, 0, self.ppart, self.pbond)
+        k.pair_pass(self.particles._replace(F=zero, T=zero), self.pair_list, self.field, 0.0, 0.0, 0)
         self.F[:], self.T[:] = 0.0, 0.0
-        k.particle_pass(self.x, self.v, self.w, self.r, self.invm, self.invI, self.mat, self.alive, self.mp,
-                        *self.csr, self.pf, self.pti, self.ptj, self.wgeom, self.wmat, self.wh, self.wpp, self.wg,
-                        self.wn, self.wrel, self.wslip, self.F, self.T, self.fb, self.gvec, self.fp, self.grid,
-                        self.gas, self.step, self.seed, self.dt, False, False, self.lo, self.Lb, self.periodic, 0,
-                        self.wpart, self.dbuf)
+        k.particle_pass(self.particles, self.pair_list, self.wall_contacts, self.dbuf, self.field, self.step,
+                        self.dt, False, False, 0)
 
     # ------------------------------------------------------------------ diagnostics
     def kinetic(self):
@@ -274,14 +254,38 @@ class System:
                   + self.wg[wb][:, [L.G_UN, L.G_UT, L.G_UR, L.G_UQ]].sum())
         W = self.work
         diss = dict(normal_damping=-W[W_ND], tangential_damping=-W[W_TD],
-                    sliding=self.totals[2] - W[W_TF], rolling=self.totals[3] - W[W_RD], twisting=self.totals[4] - W[W_QD],
-                    adhesion_hysteresis=self.totals[0], springs_at_break=self.totals[1])
+                    sliding=self.totals[TOT_SLIDE] - W[W_TF], rolling=self.totals[TOT_ROLL] - W[W_RD],
+                    twisting=self.totals[TOT_TWIST] - W[W_QD], adhesion_hysteresis=self.totals[TOT_HYST],
+                    springs_at_break=self.totals[TOT_SPRING])
         ke = self.kinetic()
         ke0 = self.ke0 if self.ke0 is not None else ke
-        closure = ke + U + sum(diss.values()) - self.totals[5] - ke0 - W[NMECH] + self.totals[6] - self.totals[7]
-        scale = max(ke0 + self.totals[7], abs(W[NMECH]), 1e-300)
+        t = self.totals
+        closure = ke + U + sum(diss.values()) - t[TOT_STIFF] - ke0 - W[W_BODY] + t[TOT_OUT] - t[TOT_IN]
+        scale = max(ke0 + t[TOT_IN], abs(W[W_BODY]), 1e-300)
         return dict(initial=ke0, kinetic=ke, elastic=U, dissipated={k: float(v) for k, v in diss.items()},
-                    stiffness_work=float(self.totals[5]), body_force_work=float(W[NMECH]),
-                    energy_in_injected=float(self.totals[7]), energy_out_removed=float(self.totals[6]),
+                    stiffness_work=float(t[TOT_STIFF]), body_force_work=float(W[W_BODY]),
+                    energy_in_injected=float(t[TOT_IN]), energy_out_removed=float(t[TOT_OUT]),
                     conservative_work=float(W[W_NEL] + W[W_TS] + W[W_RS] + W[W_QS]),
                     closure_error=float(closure / scale), closure_error_J=float(closure))
+
+
+# the flat names of the containers' arrays (the System API of the benchmarks, tests, analysis and output)
+VIEWS = dict(
+    **{k: ("particles", k) for k in Particles._fields},
+    pairs=("pair_list", "ij"), ph=("pair_list", "h"), pp=("pair_list", "p"), pg=("pair_list", "g"),
+    pn=("pair_list", "n"), pf=("pair_list", "f"), pti=("pair_list", "ti"), ptj=("pair_list", "tj"),
+    prel=("pair_list", "rel"), pslip=("pair_list", "slip"), pbond=("pair_list", "bond"), ppart=("pair_list", "part"),
+    wgeom=("wall_contacts", "geom"), wmat=("wall_contacts", "mat"), wh=("wall_contacts", "h"),
+    wpp=("wall_contacts", "p"), wg=("wall_contacts", "g"), wn=("wall_contacts", "n"), wrel=("wall_contacts", "rel"),
+    wslip=("wall_contacts", "slip"), wpart=("wall_contacts", "part"),
+    **{k: ("tallies", k) for k in Tallies._fields},
+    **{k: ("field", k) for k in ("mp", "lo", "Lb", "periodic", "gvec", "fp", "grid", "gas")},
+)
+
+
+def _view(container, field):
+    return property(lambda s: getattr(getattr(s, container), field), doc=f"``{container}.{field}``")
+
+
+for _name, (_c, _f) in VIEWS.items():
+    setattr(System, _name, _view(_c, _f))

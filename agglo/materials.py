@@ -171,6 +171,16 @@ def effective_pair(r1, E1, nu1, rho1, g1, e1, mu1, x1, r2, E2, nu2, rho2, g2, e2
 
 
 MATERIAL_FIELDS = ("E", "nu", "rho", "gamma", "e0", "mu", "xi_crit")
+# columns of a material table (one row per material, :func:`material_table`), by field name
+M_E, M_NU, M_RHO, M_GAMMA, M_E0, M_MU, M_XI = (MATERIAL_FIELDS.index(k) for k in
+                                             ("E", "nu", "rho", "gamma", "e0", "mu", "xi_crit"))
+NM = len(MATERIAL_FIELDS)
+
+
+def material_table(materials):
+    """(len(materials), NM) float64: row k holds material k's MATERIAL_FIELDS (columns M_E ... M_XI)."""
+    import numpy as np
+    return np.array([[getattr(m, k) for k in MATERIAL_FIELDS] for m in materials], dtype=np.float64).reshape(-1, NM)
 
 
 def pair_properties(r1, m1: Material, r2, m2: Material) -> PairProperties:

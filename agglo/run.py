@@ -35,16 +35,19 @@ from contextlib import contextmanager
 
 import numpy as np
 
+from .engine import VIEWS
 from .errors import InputError
 from .io import LOCK_NAME, folder_lock, write_json
 from .output import plots, read_h5, write_h5, write_pvd, write_vtu
+from .state import CHECKPOINT_FIELDS, Particles, Tallies
 
 CHECK = 200
-CHECKPOINT_VERSION = 2
+CHECKPOINT_VERSION = 3   # 3: contact layout assembled from the laws' declarations (agglo/contact/layout.py)
 ETA_AFTER_S = 3.0        # seconds of measured stepping before the first ETA
-STATE_ARRAYS = ("x", "v", "w", "F", "T", "fb", "r", "invm", "invI", "mat", "alive", "wh", "wpp", "wg", "wn",
-                "wrel", "wslip", "pairs", "ph", "pp", "pg", "pn", "prel", "pslip", "xref", "trav", "work", "totals")
-PAIR_ARRAYS = ("pairs", "ph", "pp", "pg", "pn", "prel", "pslip")      # one row per listed pair
+# the state's arrays (agglo/state.py CHECKPOINT_FIELDS), under their System names (agglo.engine.VIEWS)
+STATE_ARRAYS = tuple(name for c, fields in CHECKPOINT_FIELDS.items() for f in fields
+                     for name, cf in VIEWS.items() if cf == (c, f))
+PAIR_ARRAYS = tuple(name for name in STATE_ARRAYS if VIEWS[name][0] == "pair_list")   # one row per listed pair
 # temporary files of our own atomic writes, left behind only when a process is killed mid-write
 OWN_PART = re.compile(r"^\.(frame_\d{5}\.vtu|frames\.pvd|timeseries\.h5|checkpoint\.h5|summary\.json|deposit\.png)"
                       r"\..+\.part$")
@@ -294,7 +297,7 @@ class Runner:
         s = self.sysm
         s.fold_pair_tallies()
         state = {k: getattr(s, k) for k in STATE_ARRAYS}
-        meta = dict(version=CHECKPOINT_VERSION, step=s.step, time=s.time, count=s.count, rebuilds=s.rebuilds,
+        meta = dict(version=CHECKPOINT_VERSION, layout=layout_text(), step=s.step, time=s.time, count=s.count, rebuilds=s.rebuilds,
                     ke0=s.ke0, skin=s.skin, escaped=self.escaped, n_src=json.dumps(self.n_src),
                     frames=json.dumps(self.frames), scene=self.scene.name,
                     physics=json.dumps(self.physics),
@@ -326,6 +329,8 @@ class Runner:
         if version != CHECKPOINT_VERSION:
             self._refuse(path, f"format version {version!r}; this agglo reads version {CHECKPOINT_VERSION} "
                                "(rerun from the start)")
+        if meta.get("layout") != layout_text():
+            self._refuse(path, "written with another contact layout (agglo/contact/layout.py); rerun from the start")
         stored = meta.pop("checksum", None)
         missing = [k for k in STATE_ARRAYS if k not in st]
         if missing:
@@ -351,14 +356,16 @@ class Runner:
         bad = check_state(s, self.scene, st, meta, self.total)
         if bad:
             self._refuse(path, f"state fails its invariants: {bad}")
-        for k in STATE_ARRAYS:
-            setattr(s, k, np.array(st[k]))
         from .contact import layout as L
-        from .partition import PB, particle_pairs
-        s.pf, s.pti, s.ptj = (np.zeros((len(s.pairs), 3)) for _ in range(3))
-        s.ppart = np.zeros(((len(s.pairs) + PB - 1) // PB, s.ppart.shape[1]))
-        s.pbond = s.ph[:, L.H_BOND] > 0
-        s.csr = particle_pairs(s.pairs, s.N)
+        got = {k: np.array(st[k]) for k in STATE_ARRAYS}
+        field = {k: VIEWS[k][1] for k in STATE_ARRAYS}
+        of = lambda c: {field[k]: a for k, a in got.items() if VIEWS[k][0] == c}
+        s.particles = Particles(**of("particles"))
+        pl = of("pair_list")
+        C = s.new_pairs(pl.pop("ij"))
+        s.pair_list = C._replace(**pl, bond=pl["h"][:, L.H_BOND] > 0)
+        s.wall_contacts = s.wall_contacts._replace(**of("wall_contacts"))
+        s.tallies = Tallies(**of("tallies"), dbuf=s.dbuf)
         s.step, s.time, s.count, s.rebuilds = int(meta["step"]), float(meta["time"]), int(meta["count"]), \
             int(meta["rebuilds"])
         s.ke0, s.skin = float(meta["ke0"]), float(meta["skin"])
@@ -371,6 +378,13 @@ class Runner:
             fr = d[key]
             at = fr.pop("_attrs")
             self.series.append(dict(fr, time=float(at["time"]), step=int(at["step"])))
+
+
+def layout_text():
+    """The contact layout (agglo/contact/layout.py) as one string: a checkpoint holds the one it was written
+    with, and resume refuses another."""
+    from .contact import layout as L
+    return "\n".join(" ".join(line.split()[:3]) for line in L.describe())
 
 
 def _duration(sec):

@@ -14,12 +14,19 @@ ones those that moved the bodies over the last step (used to advance the springs
 import numpy as np
 
 from . import layout as L
+# the laws declare their slots on import, in this order (the layout, agglo/contact/layout.py)
+from .jkr import BREAK_MODES, landmarks, normal_jkr  # noqa: I001
 from .damping import DAMPING_MASS, damping_none, damping_viscous, effective_alpha
-from .jkr import BREAK_MODES, landmarks, normal_jkr
-from .params import fill_params
-from .rolling import rolling_none, rolling_spring
 from .sliding import sliding_none, sliding_spring
+from .rolling import rolling_none, rolling_spring
 from .twisting import twisting_none, twisting_spring
+
+# the engines' own slots: the torque arms (i, j) they used with a law's forces, kept in g so the power of
+# a stored force is taken with its own arms
+L.declare("engine", output=(("ARM", 2),))
+L.freeze()
+
+from .params import fill_params  # noqa: E402  (after the layout is complete)
 
 REGISTRY = {
     "normal": {"jkr": normal_jkr},

@@ -18,7 +18,11 @@ import math
 
 from ..jit import hot
 
-from .layout import P_EEFF, P_MEFF, P_ALPHA, G_FND, G_ETA
+from . import layout as L
+
+L.declare('damping', params=('EEFF', 'MEFF', 'ALPHA'),
+          history=(),
+          output=('FND', 'ETA'))
 
 DAMPING_MASS = ("effective", "particle")
 
@@ -91,9 +95,9 @@ def _integrate_dry(alpha_eff):
 
 @hot
 def damping_viscous(p, a, vn, g):
-    eta = p[P_ALPHA] * math.sqrt(p[P_MEFF] * 4.0 / 3.0 * p[P_EEFF] * a)
-    g[G_ETA] = eta
-    g[G_FND] = eta * vn
+    eta = p[L.P_ALPHA] * math.sqrt(p[L.P_MEFF] * 4.0 / 3.0 * p[L.P_EEFF] * a)
+    g[L.G_ETA] = eta
+    g[L.G_FND] = eta * vn
 
 
 @hot

@@ -34,7 +34,11 @@ import math
 
 from ..jit import hot
 
-from .layout import P_R, P_EEFF, P_GAMMA, P_C, P_FC, P_K2, P_U0, H_A, H_UOFF, G_A, G_FNE, G_FCRIT, G_UN
+from . import layout as L
+
+L.declare('normal', params=('R', 'EEFF', 'GAMMA', 'FC', 'A0', 'DC', 'C', 'K2', 'ABREAK', 'DBREAK', 'ATOUCH', 'U0', 'UBREAK'),
+          history=('A', 'UOFF'),
+          output=('A', 'FNE', 'FCRIT', 'UN'))
 
 BREAK_MODES = ("overlap", "pulloff_force")
 
@@ -130,16 +134,16 @@ def normal_jkr(p, h, delta, g):
     Past the turning point (delta < -delta_C, reachable only inside a fixed step) a stays at its turning
     value and the force with it; the potential continues linearly, U = U_t + F_t (delta - delta_t), so the
     work that force does there is stored, not lost."""
-    R = p[P_R]
-    E = p[P_EEFF]
-    a = contact_radius(delta, R, p[P_C], h[H_A])
-    g[G_A] = a
-    f = force_of_a(a, R, E, p[P_K2])
-    g[G_FNE] = f
-    g[G_FCRIT] = abs(f + 2.0 * p[P_FC])
-    U = potential_raw(a, R, E, p[P_GAMMA]) - p[P_U0] - h[H_UOFF]
-    d_a = delta_of_a(a, R, p[P_C])
+    R = p[L.P_R]
+    E = p[L.P_EEFF]
+    a = contact_radius(delta, R, p[L.P_C], h[L.H_A])
+    g[L.G_A] = a
+    f = force_of_a(a, R, E, p[L.P_K2])
+    g[L.G_FNE] = f
+    g[L.G_FCRIT] = abs(f + 2.0 * p[L.P_FC])
+    U = potential_raw(a, R, E, p[L.P_GAMMA]) - p[L.P_U0] - h[L.H_UOFF]
+    d_a = delta_of_a(a, R, p[L.P_C])
     if delta < d_a:
         U += f * (delta - d_a)
-    g[G_UN] = U
+    g[L.G_UN] = U
     return a

@@ -1,34 +1,64 @@
-"""Array layouts shared by every contact law and both engines.
+"""Array layouts shared by every contact law and both engines, assembled from the laws' declarations.
 
-Kernels take plain float64 arrays; these module-level integers (compile-time constants for numba)
-name their slots.
+Kernels take plain float64 arrays of one row per contact; the slots of a row are named by module-level
+integers of this module (compile-time constants for numba), e.g. ``L.P_MU``, ``L.H_XT``, ``L.G_FCRIT``.
+Nobody writes an index by hand: each contact law module (agglo/contact/jkr.py, damping.py, sliding.py,
+rolling.py, twisting.py) calls :func:`declare` at import with the names it reads or writes, and a name
+gets the next free slot the first time any law declares it (a name several laws use is one slot). The
+package ``agglo.contact`` imports the laws in a fixed order (normal, damping, sliding, rolling,
+twisting), then the engines' own slots, then calls :func:`freeze`; so the layout is the same in every
+process, and a law added later only appends.
 
-``p`` -- per-contact parameters (built once per pair of materials, see :func:`agglo.contact.params`).
-``h`` -- per-contact history, carried from step to step (and across neighbour-list rebuilds). H_UOFF is
-         U_n at the overlap where a fixed-step engine first saw the touch (0 when the touch is located
-         exactly), so the stored energy starts at zero when the bond forms.
-``g`` -- per-evaluation output of a law: generalized forces by mechanism, stored energies and
-         the energy increments of this evaluation (slip, stiffness change); the normal law's critical
-         normal force |F_ne + 2 F_C| of the friction limits (G_FCRIT); the torque arms the engine used
-         with these forces (G_ARM: i, j), so the power of a stored force is taken with its own arms.
+``p`` -- per-contact parameters ``P_*`` (built once per pair of materials, see
+         :func:`agglo.contact.params.fill_params`); NP slots.
+``h`` -- per-contact history ``H_*``, carried from step to step (and across neighbour-list rebuilds);
+         NH slots. H_BOND (slot 0) is the engines' bonded flag.
+``g`` -- per-evaluation output ``G_*`` of a law: generalized forces by mechanism, stored energies and
+         the energy increments of this evaluation, and what one law hands to another (the normal law's
+         critical normal force G_FCRIT for the friction limits, its damping coefficient G_ETA); NG slots.
 """
-# parameters p
-P_R, P_EEFF, P_GEFF, P_MEFF, P_GAMMA, P_FC, P_A0, P_DC, P_C, P_K2, \
-    P_ABREAK, P_DBREAK, P_ATOUCH, P_U0, P_ALPHA, P_MU, P_XICRIT, P_UBREAK = range(18)
-NP = 18
+KINDS = {"params": "P", "history": "H", "output": "G"}
+NP = NH = NG = 0
+SLOTS = {"P": {}, "H": {}, "G": {}}     # prefix -> {name: (first index, width)}
+OWNERS = {}                             # "P_MU" -> the laws that declared it
+_frozen = False
 
-# history h
-H_BOND, H_A, H_XT, H_XR, H_PHI, H_UOFF = 0, 1, 2, 5, 8, 9
-NH = 10
 
-# law output g
-(G_A, G_FNE, G_FND, G_ETA) = (0, 1, 2, 3)
-G_FTS, G_FTD, G_MRS, G_MRD = 4, 7, 10, 13          # 3-vectors: tangential force on i, rolling moment on i
-G_MQS, G_MQD = 16, 17                              # twisting moment on i along n
-G_UN, G_UT, G_UR, G_UQ = 18, 19, 20, 21            # stored elastic energies
-G_DSLIDE, G_DROLL, G_DTWIST = 22, 23, 24           # slip dissipation of this evaluation
-G_ST, G_SR, G_SQ = 25, 26, 27                      # stiffness-change work of this evaluation
-G_FCRIT = 28                                       # |F_ne + 2 F_C|, written by the normal law
-G_ARM = 29                                         # 2 slots: torque arms of i and j
-G_FTF = 31                                         # 3-vector: friction force on i beyond the spring (slip)
-NG = 34
+def declare(law, params=(), history=(), output=()):
+    """Declare the slots law ``law`` uses: each entry a NAME or (NAME, width). A new name takes the next
+    free index of its array; a name declared before (by another law) must have the same width and shares
+    its slot. Sets the module constants ``P_NAME``/``H_NAME``/``G_NAME`` and NP, NH, NG."""
+    if _frozen:
+        raise RuntimeError(f"layout frozen: {law} declares slots after agglo.contact was assembled")
+    g = globals()
+    for kind, entries in (("params", params), ("history", history), ("output", output)):
+        pre = KINDS[kind]
+        table = SLOTS[pre]
+        for e in entries:
+            name, width = (e, 1) if isinstance(e, str) else e
+            if name in table:
+                if table[name][1] != width:
+                    raise ValueError(f"{law}: {pre}_{name} width {width}, declared before with {table[name][1]}")
+            else:
+                size = "N" + pre
+                table[name] = (g[size], width)
+                g[f"{pre}_{name}"] = g[size]
+                g[size] += width
+            OWNERS.setdefault(f"{pre}_{name}", []).append(law)
+
+
+def freeze():
+    global _frozen
+    _frozen = True
+
+
+def describe():
+    """The assembled layout as text lines: array, slot name, index, width, the laws that declared it."""
+    out = []
+    for pre, table in SLOTS.items():
+        for name, (i, w) in table.items():
+            out.append(f"{pre}_{name:8s} {i:3d} {w}  {', '.join(OWNERS[f'{pre}_{name}'])}")
+    return out
+
+
+declare("engine", history=("BOND",))

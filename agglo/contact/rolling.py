@@ -24,51 +24,55 @@ import math
 
 from ..jit import hot
 
-from .layout import P_R, P_K2, P_XICRIT, H_XR, H_A, G_ETA, G_MRS, G_MRD, G_UR, G_DROLL, G_SR
+from . import layout as L
+
+L.declare('rolling', params=('R', 'K2', 'XICRIT'),
+          history=('A', ('XR', 3)),
+          output=('ETA', ('MRS', 3), ('MRD', 3), 'UR', 'DROLL', 'SR'))
 from .sliding import keep_in_plane, spring_step_energy
 
 
 @hot
 def rolling_spring(p, h, a, n, wrel, wrel_drift, dt, g):
-    R = p[P_R]
-    kap = p[P_K2] * a ** 1.5 / R               # k_R/R
-    kap_old = p[P_K2] * h[H_A] ** 1.5 / R
-    keep_in_plane(h, H_XR, n)
-    o0, o1, o2 = h[H_XR], h[H_XR + 1], h[H_XR + 2]
+    R = p[L.P_R]
+    kap = p[L.P_K2] * a ** 1.5 / R               # k_R/R
+    kap_old = p[L.P_K2] * h[L.H_A] ** 1.5 / R
+    keep_in_plane(h, L.H_XR, n)
+    o0, o1, o2 = h[L.H_XR], h[L.H_XR + 1], h[L.H_XR + 2]
     # trial spring: advanced with v_L = R n x w of the drift
     t0 = o0 + R * (n[1] * wrel_drift[2] - n[2] * wrel_drift[1]) * dt
     t1 = o1 + R * (n[2] * wrel_drift[0] - n[0] * wrel_drift[2]) * dt
     t2 = o2 + R * (n[0] * wrel_drift[1] - n[1] * wrel_drift[0]) * dt
-    eta = g[G_ETA]
+    eta = g[L.G_ETA]
     fd0 = -eta * R * (n[1] * wrel[2] - n[2] * wrel[1])
     fd1 = -eta * R * (n[2] * wrel[0] - n[0] * wrel[2])
     fd2 = -eta * R * (n[0] * wrel[1] - n[1] * wrel[0])
     fs0, fs1, fs2 = -kap * t0, -kap * t1, -kap * t2
     f0, f1, f2 = fs0 + fd0, fs1 + fd1, fs2 + fd2
     fmag = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
-    lim = kap * p[P_XICRIT]
+    lim = kap * p[L.P_XICRIT]
     x0, x1, x2 = t0, t1, t2
     if kap == 0.0:                             # Hertz: no rolling resistance
         x0 = x1 = x2 = fs0 = fs1 = fs2 = fd0 = fd1 = fd2 = 0.0
     elif fmag > lim:
         # slip: the limit moment along the trial force
         s = lim / fmag
-        if math.sqrt(t0 * t0 + t1 * t1 + t2 * t2) >= p[P_XICRIT]:   # carried by the reset spring
+        if math.sqrt(t0 * t0 + t1 * t1 + t2 * t2) >= p[L.P_XICRIT]:   # carried by the reset spring
             fs0, fs1, fs2 = f0 * s, f1 * s, f2 * s
             fd0 = fd1 = fd2 = 0.0
             x0, x1, x2 = -fs0 / kap, -fs1 / kap, -fs2 / kap
         else:                                  # the spring keeps its trial; the rest of the limit
             fd0, fd1, fd2 = f0 * s - fs0, f1 * s - fs1, f2 * s - fs2
-    g[G_SR], g[G_DROLL] = spring_step_energy(kap_old, kap, o0, o1, o2, t0, t1, t2, x0, x1, x2)
-    h[H_XR], h[H_XR + 1], h[H_XR + 2] = x0, x1, x2
+    g[L.G_SR], g[L.G_DROLL] = spring_step_energy(kap_old, kap, o0, o1, o2, t0, t1, t2, x0, x1, x2)
+    h[L.H_XR], h[L.H_XR + 1], h[L.H_XR + 2] = x0, x1, x2
     # M = R F x n
-    g[G_MRS] = R * (fs1 * n[2] - fs2 * n[1])
-    g[G_MRS + 1] = R * (fs2 * n[0] - fs0 * n[2])
-    g[G_MRS + 2] = R * (fs0 * n[1] - fs1 * n[0])
-    g[G_MRD] = R * (fd1 * n[2] - fd2 * n[1])
-    g[G_MRD + 1] = R * (fd2 * n[0] - fd0 * n[2])
-    g[G_MRD + 2] = R * (fd0 * n[1] - fd1 * n[0])
-    g[G_UR] = 0.5 * kap * (x0 * x0 + x1 * x1 + x2 * x2)
+    g[L.G_MRS] = R * (fs1 * n[2] - fs2 * n[1])
+    g[L.G_MRS + 1] = R * (fs2 * n[0] - fs0 * n[2])
+    g[L.G_MRS + 2] = R * (fs0 * n[1] - fs1 * n[0])
+    g[L.G_MRD] = R * (fd1 * n[2] - fd2 * n[1])
+    g[L.G_MRD + 1] = R * (fd2 * n[0] - fd0 * n[2])
+    g[L.G_MRD + 2] = R * (fd0 * n[1] - fd1 * n[0])
+    g[L.G_UR] = 0.5 * kap * (x0 * x0 + x1 * x1 + x2 * x2)
 
 
 @hot

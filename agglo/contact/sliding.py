@@ -28,7 +28,11 @@ import math
 
 from ..jit import hot
 
-from .layout import P_GEFF, P_MU, H_XT, H_A, G_FCRIT, G_ETA, G_FTS, G_FTD, G_FTF, G_UT, G_DSLIDE, G_ST
+from . import layout as L
+
+L.declare('sliding', params=('GEFF', 'MU'),
+          history=('A', ('XT', 3)),
+          output=('FCRIT', 'ETA', ('FTS', 3), ('FTD', 3), ('FTF', 3), 'UT', 'DSLIDE', 'ST'))
 
 
 @hot
@@ -64,17 +68,17 @@ def spring_step_energy(k_old, k, o0, o1, o2, t0, t1, t2, n0, n1, n2):
 
 @hot
 def sliding_spring(p, h, a, n, vs, vs_drift, dt, g):
-    k = 8.0 * p[P_GEFF] * a
-    k_old = 8.0 * p[P_GEFF] * h[H_A]
-    keep_in_plane(h, H_XT, n)
-    o0, o1, o2 = h[H_XT], h[H_XT + 1], h[H_XT + 2]
+    k = 8.0 * p[L.P_GEFF] * a
+    k_old = 8.0 * p[L.P_GEFF] * h[L.H_A]
+    keep_in_plane(h, L.H_XT, n)
+    o0, o1, o2 = h[L.H_XT], h[L.H_XT + 1], h[L.H_XT + 2]
     t0, t1, t2 = o0 + vs_drift[0] * dt, o1 + vs_drift[1] * dt, o2 + vs_drift[2] * dt
-    eta = g[G_ETA]
+    eta = g[L.G_ETA]
     fd0, fd1, fd2 = -eta * vs[0], -eta * vs[1], -eta * vs[2]
     fs0, fs1, fs2 = -k * t0, -k * t1, -k * t2
     f0, f1, f2 = fs0 + fd0, fs1 + fd1, fs2 + fd2
     fmag = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
-    lim = p[P_MU] * g[G_FCRIT]
+    lim = p[L.P_MU] * g[L.G_FCRIT]
     x0, x1, x2 = t0, t1, t2
     ff0 = ff1 = ff2 = 0.0
     if k == 0.0:                               # Hertz at first touch: no contact area, no force
@@ -88,12 +92,12 @@ def sliding_spring(p, h, a, n, vs, vs_drift, dt, g):
             x0, x1, x2 = -fs0 / k, -fs1 / k, -fs2 / k
         else:                                  # the spring keeps its trial stretch; the rest is friction
             ff0, ff1, ff2 = f0 * s - fs0, f1 * s - fs1, f2 * s - fs2
-    g[G_ST], g[G_DSLIDE] = spring_step_energy(k_old, k, o0, o1, o2, t0, t1, t2, x0, x1, x2)
-    h[H_XT], h[H_XT + 1], h[H_XT + 2] = x0, x1, x2
-    g[G_FTS], g[G_FTS + 1], g[G_FTS + 2] = fs0, fs1, fs2
-    g[G_FTD], g[G_FTD + 1], g[G_FTD + 2] = fd0, fd1, fd2
-    g[G_FTF], g[G_FTF + 1], g[G_FTF + 2] = ff0, ff1, ff2
-    g[G_UT] = 0.5 * k * (x0 * x0 + x1 * x1 + x2 * x2)
+    g[L.G_ST], g[L.G_DSLIDE] = spring_step_energy(k_old, k, o0, o1, o2, t0, t1, t2, x0, x1, x2)
+    h[L.H_XT], h[L.H_XT + 1], h[L.H_XT + 2] = x0, x1, x2
+    g[L.G_FTS], g[L.G_FTS + 1], g[L.G_FTS + 2] = fs0, fs1, fs2
+    g[L.G_FTD], g[L.G_FTD + 1], g[L.G_FTD + 2] = fd0, fd1, fd2
+    g[L.G_FTF], g[L.G_FTF + 1], g[L.G_FTF + 2] = ff0, ff1, ff2
+    g[L.G_UT] = 0.5 * k * (x0 * x0 + x1 * x1 + x2 * x2)
 
 
 @hot

@@ -14,21 +14,25 @@ from ..jit import hot
 
 from .sliding import spring_step_energy
 
-from .layout import P_GEFF, P_MU, H_PHI, H_A, G_FCRIT, G_ETA, G_MQS, G_MQD, G_UQ, G_DTWIST, G_SQ
+from . import layout as L
+
+L.declare('twisting', params=('GEFF', 'MU'),
+          history=('A', 'PHI'),
+          output=('FCRIT', 'ETA', 'MQS', 'MQD', 'UQ', 'DTWIST', 'SQ'))
 
 
 @hot
 def twisting_spring(p, h, a, n, wrel, wrel_drift, dt, g):
-    k = 4.0 * p[P_GEFF] * a ** 3
-    k_old = 4.0 * p[P_GEFF] * h[H_A] ** 3
-    phi_old = h[H_PHI]
+    k = 4.0 * p[L.P_GEFF] * a ** 3
+    k_old = 4.0 * p[L.P_GEFF] * h[L.H_A] ** 3
+    phi_old = h[L.H_PHI]
     rate = wrel[0] * n[0] + wrel[1] * n[1] + wrel[2] * n[2]
     rate_d = wrel_drift[0] * n[0] + wrel_drift[1] * n[1] + wrel_drift[2] * n[2]
     phi_tr = phi_old + rate_d * dt
     ms = -k * phi_tr
-    md = -g[G_ETA] * a * a / 2.0 * rate
+    md = -g[L.G_ETA] * a * a / 2.0 * rate
     m = ms + md
-    lim = 2.0 / 3.0 * a * p[P_MU] * g[G_FCRIT]
+    lim = 2.0 / 3.0 * a * p[L.P_MU] * g[L.G_FCRIT]
     phi = phi_tr
     if k == 0.0:
         phi = ms = md = 0.0
@@ -39,11 +43,11 @@ def twisting_spring(p, h, a, n, wrel, wrel_drift, dt, g):
             phi = -ms / k
         else:                                  # the spring keeps its trial; the rest of the limit
             md = ml - ms
-    g[G_SQ], g[G_DTWIST] = spring_step_energy(k_old, k, phi_old, 0.0, 0.0, phi_tr, 0.0, 0.0, phi, 0.0, 0.0)
-    h[H_PHI] = phi
-    g[G_MQS] = ms
-    g[G_MQD] = md
-    g[G_UQ] = 0.5 * k * phi * phi
+    g[L.G_SQ], g[L.G_DTWIST] = spring_step_energy(k_old, k, phi_old, 0.0, 0.0, phi_tr, 0.0, 0.0, phi, 0.0, 0.0)
+    h[L.H_PHI] = phi
+    g[L.G_MQS] = ms
+    g[L.G_MQD] = md
+    g[L.G_UQ] = 0.5 * k * phi * phi
 
 
 @hot

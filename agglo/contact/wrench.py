@@ -12,7 +12,7 @@ Both engines use exactly these two functions, so the kinematics and the energy t
 """
 from ..jit import hot
 
-from .layout import G_FNE, G_FND, G_FTS, G_FTD, G_FTF, G_MRS, G_MRD, G_MQS, G_MQD
+from . import layout as L
 
 # mechanism power slots
 W_NEL, W_ND, W_TS, W_TD, W_RS, W_RD, W_QS, W_QD, W_TF = range(9)
@@ -59,17 +59,17 @@ def relative_kinematics(n, arm_i, arm_j, vi, vj, wi, wj, vs, wrel):
 @hot
 def body_wrench(g, n, arm_i, arm_j, F, Ti, Tj):
     """Force on i (j gets -F) and the torques on i and j from the generalized forces g."""
-    fn = g[G_FNE] + g[G_FND]
-    ft0 = g[G_FTS] + g[G_FTD] + g[G_FTF]
-    ft1 = g[G_FTS + 1] + g[G_FTD + 1] + g[G_FTF + 1]
-    ft2 = g[G_FTS + 2] + g[G_FTD + 2] + g[G_FTF + 2]
+    fn = g[L.G_FNE] + g[L.G_FND]
+    ft0 = g[L.G_FTS] + g[L.G_FTD] + g[L.G_FTF]
+    ft1 = g[L.G_FTS + 1] + g[L.G_FTD + 1] + g[L.G_FTF + 1]
+    ft2 = g[L.G_FTS + 2] + g[L.G_FTD + 2] + g[L.G_FTF + 2]
     F[0], F[1], F[2] = -fn * n[0] + ft0, -fn * n[1] + ft1, -fn * n[2] + ft2
     c0 = n[1] * ft2 - n[2] * ft1
     c1 = n[2] * ft0 - n[0] * ft2
     c2 = n[0] * ft1 - n[1] * ft0
-    mq = g[G_MQS] + g[G_MQD]
+    mq = g[L.G_MQS] + g[L.G_MQD]
     for d, c in ((0, c0), (1, c1), (2, c2)):
-        m = g[G_MRS + d] + g[G_MRD + d] + mq * n[d]
+        m = g[L.G_MRS + d] + g[L.G_MRD + d] + mq * n[d]
         Ti[d] = arm_i * c + m
         Tj[d] = arm_j * c - m
 
@@ -77,8 +77,8 @@ def body_wrench(g, n, arm_i, arm_j, F, Ti, Tj):
 @hot
 def mechanism_powers(g, n, vn, vs, wrel, P):
     """Power of each mechanism's generalized force against the given relative kinematics."""
-    P[W_NEL] = -g[G_FNE] * vn
-    P[W_ND] = -g[G_FND] * vn
+    P[W_NEL] = -g[L.G_FNE] * vn
+    P[W_ND] = -g[L.G_FND] * vn
     ts = 0.0
     td = 0.0
     tf = 0.0
@@ -86,12 +86,12 @@ def mechanism_powers(g, n, vn, vs, wrel, P):
     rd = 0.0
     wn = 0.0
     for d in range(3):
-        ts += g[G_FTS + d] * vs[d]
-        td += g[G_FTD + d] * vs[d]
-        tf += g[G_FTF + d] * vs[d]
-        rs += g[G_MRS + d] * wrel[d]
-        rd += g[G_MRD + d] * wrel[d]
+        ts += g[L.G_FTS + d] * vs[d]
+        td += g[L.G_FTD + d] * vs[d]
+        tf += g[L.G_FTF + d] * vs[d]
+        rs += g[L.G_MRS + d] * wrel[d]
+        rd += g[L.G_MRD + d] * wrel[d]
         wn += wrel[d] * n[d]
     P[W_TS], P[W_TD], P[W_RS], P[W_RD], P[W_TF] = ts, td, rs, rd, tf
-    P[W_QS] = g[G_MQS] * wn
-    P[W_QD] = g[G_MQD] * wn
+    P[W_QS] = g[L.G_MQS] * wn
+    P[W_QD] = g[L.G_MQD] * wn

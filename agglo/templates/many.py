@@ -1,16 +1,14 @@
-"""TEMPLATE of the many-body step (see agglo/engine.py for the method). agglo.kernels.generate() binds
-``law`` (the composed contact law), ``flow`` (the selected flow; a stub when there is no fluid) and the
-compile-time constants HAS_WALLS, HAS_GRAVITY, HAS_DRAG, HAS_BROWNIAN, HAS_BODY (any of the three),
-FINITE_RE, BREAK_OVERLAP, DAMP_FACTOR. A piece that is off is a False constant, so numba removes its code: it costs nothing.
+"""TEMPLATE of the many-body step (see agglo/engine.py for the method). agglo.kernels.generate() replaces
+the ``BOUND_BY_GENERATOR`` import with the bindings of ``law`` (the composed contact law, templates/law.py),
+``flow`` (the selected flow; a stub when there is no fluid) and the compile-time constants HAS_WALLS,
+HAS_GRAVITY, HAS_DRAG, HAS_BROWNIAN, HAS_BODY (any of the three), FINITE_RE, BREAK_OVERLAP, DAMP_FACTOR. A
+piece that is off is a False constant, so numba removes its code: it costs nothing.
 
-Arrays (N particles, P listed pairs, NW walls): x v w F T (N,3); r invm invI (N,); mat (N,) int;
-alive (N,) bool; mp (NMAT, 7) material table; pairs (P,2); ph (P,NH) pp (P,NP) pg (P,NG) pn (P,3) per
-pair; csr_start/idx/sgn the pairs of each particle; wgeom (NW,8), wmat (NW,) int; wh (N,NW,NH) wp
-(N,NW,NP) wg (N,NW,NG) wn (N,NW,3) per particle-wall contact; fb (N,3) body force of the last evaluation;
-pbond (P,) bool the bonded pairs; part, wpart per-block power sums; trav (2,) the displacement bound since
-the last list build and the rebuild flag.
-Energy: ``work`` (NW_MECH + 1) accumulates the kick-drift-kick work of every mechanism and of the body
-forces; ``released`` (3) the energy left in springs at bond breaks and the JKR hysteresis.
+State: the named containers of agglo/state.py, as arguments ``P`` (Particles), ``C`` (Pairs), ``W``
+(Walls), ``T`` (Tallies; ``Tq`` for the torque array where both appear), ``E`` (Field). The kernels take
+their fields into locals first, so the loops read plain arrays. Energy: ``work`` (NMECH + 1) accumulates
+the kick-drift-kick work of every mechanism and of the body forces (W_BODY); a contact's ``rel`` row the
+JKR hysteresis and the energy left in its springs at a break.
 """
 import math
 
@@ -19,27 +17,31 @@ from numba import njit, prange
 
 from agglo.jit import hot
 
+from BOUND_BY_GENERATOR import (BREAK_OVERLAP, DAMP_FACTOR, FINITE_RE, HAS_BODY, HAS_BROWNIAN, HAS_DRAG, HAS_GRAVITY,
+                                HAS_WALLS, flow, law)
 from agglo.contact import layout as L
 from agglo.contact.damping import alpha_of_e as _alpha_py
 from agglo.contact.params import fill_params as _fill_py
 from agglo.contact.wrench import NW as NMECH, body_wrench, mechanism_powers, relative_kinematics, sphere_arms, wall_arm
 from agglo.fluid import K_B, cunningham_nb, normal_deviate
+from agglo.materials import M_E, M_E0, M_GAMMA, M_MU, M_NU, M_RHO, M_XI
 from agglo.materials import effective_pair as _eff_py
 from agglo.partition import PB, min_image
+from agglo.state import (GAS_MFP, GAS_MU, GAS_RHO, GAS_T, R_HYST, R_SPRING, S_ROLL, S_SLIDE, S_STIFF, S_TWIST,
+                         TRAV_BOUND, TRAV_REBUILD, W_BODY)
 from agglo.walls import CYLINDER, wall_contact, wall_gap
 
 fill_params = hot(_fill_py)
 effective_pair = hot(_eff_py)
 alpha_of_e = hot(_alpha_py)
-W_BODY = NMECH          # work slot of the body forces (gravity, drag, Brownian)
-R_HYST, R_SPRING = 0, 1
 
 
 @hot
 def form_contact(p, h, g, r1, m1, r2, m2, wall_radius):
     """Fill p for a new contact (r2 = inf: wall; wall_radius > 0: cylinder) and reset its history."""
-    R, meff, E, G, gam, e0, mu, xi = effective_pair(r1, m1[0], m1[1], m1[2], m1[3], m1[4], m1[5], m1[6],
-                                                    r2, m2[0], m2[1], m2[2], m2[3], m2[4], m2[5], m2[6])
+    R, meff, E, G, gam, e0, mu, xi = effective_pair(
+        r1, m1[M_E], m1[M_NU], m1[M_RHO], m1[M_GAMMA], m1[M_E0], m1[M_MU], m1[M_XI],
+        r2, m2[M_E], m2[M_NU], m2[M_RHO], m2[M_GAMMA], m2[M_E0], m2[M_MU], m2[M_XI])
     if wall_radius > 0.0:
         R = r1 * wall_radius / (r1 + wall_radius)
     fill_params(p, R, meff, E, G, gam, mu, xi, alpha_of_e(e0) * DAMP_FACTOR, BREAK_OVERLAP)
@@ -59,11 +61,11 @@ def evaluate(p, h, g, delta, n, ai, aj, vi_p, vj_p, wi_p, wj_p, vi_d, vj_d, wi_d
     vn = relative_kinematics(n, ai, aj, vi_p, vj_p, wi_p, wj_p, vs, wr)
     g[L.G_ARM], g[L.G_ARM + 1] = ai, aj
     if new:
-        law(p, h, delta, n, vn, vs, vsd, wr, wrd, 0.0, g)  # noqa: F821 (bound by the generator)
+        law(p, h, delta, n, vn, vs, vsd, wr, wrd, 0.0, g)
         h[L.H_UOFF] = g[L.G_UN]          # the bond formed here: its stored energy starts at zero
         g[L.G_UN] = 0.0
         return 0
-    law(p, h, delta, n, vn, vs, vsd, wr, wrd, dt, g)  # noqa: F821
+    law(p, h, delta, n, vn, vs, vsd, wr, wrd, dt, g)
     if delta <= p[L.P_DBREAK]:
         rel[R_HYST] += g[L.G_UN]
         rel[R_SPRING] += g[L.G_UT] + g[L.G_UR] + g[L.G_UQ]
@@ -82,9 +84,8 @@ def boundary_velocity(a, b, v, F, invm, i, out):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def pair_pass(x, v, w, F, T, invm, invI, h, r, mat, mp, pairs, ph, pp, pg, pn, lo, Lb, periodic, dt, pf, pti, ptj,
-              prel, pslip, power, part, pbond):
-    """Contacts of the listed pairs. v, w hold the drift velocities v_n+1/2 and F, T the forces of the
+def pair_pass(P, C, E, h, dt, power):
+    """Contacts of the listed pairs C of the particles P (field E). v, w hold the drift velocities v_n+1/2 and F, T the forces of the
     previous evaluation (state n); the dampers' predictor v + F/m h is formed here, only for pairs in contact.
 
     Before a pair is re-evaluated, the power of its state-n forces is taken: ``power`` 1 is the opening half
@@ -95,16 +96,20 @@ def pair_pass(x, v, w, F, T, invm, invI, h, r, mat, mp, pairs, ph, pp, pg, pn, l
     result for any thread count. ``pbond`` (P,) bool mirrors ph[:, H_BOND] (set here when a bond forms or
     breaks): most listed pairs are apart, and one byte per pair is all they cost to skip. Returns the summed
     powers."""
+    x, v, w, F, T, invm, invI, r, mat = P.x, P.v, P.w, P.F, P.T, P.invm, P.invI, P.r, P.mat
+    pairs, ph, pp, pg, pn, pf, pti, ptj = C.ij, C.h, C.p, C.g, C.n, C.f, C.ti, C.tj
+    prel, pslip, part, pbond = C.rel, C.slip, C.part, C.bond
+    mp, Lb, periodic = E.mp, E.Lb, E.periodic
     a, b = (2.0, -h) if power == 1 else (4.0, -4.0 * h)
-    P = pairs.shape[0]
-    nb = (P + PB - 1) // PB
+    NQ = pairs.shape[0]
+    nb = (NQ + PB - 1) // PB
     for blk in prange(nb):
         acc = np.zeros(NMECH)
         pw = np.empty(NMECH)
         sc = np.empty((13, 3))           # scratch for the block: no allocation per pair
         vi, vj, wi, wj, vs, wr, n = sc[4], sc[5], sc[6], sc[7], sc[8], sc[9], sc[10]
         vip, vjp, wip, wjp = sc[4], sc[5], sc[6], sc[7]
-        for q in range(blk * PB, min(P, (blk + 1) * PB)):
+        for q in range(blk * PB, min(NQ, (blk + 1) * PB)):
             i, j = pairs[q, 0], pairs[q, 1]
             bonded = pbond[q]
             # a pair bonded after the last evaluation is one whose state-n forces do work (a break zeroes them)
@@ -143,10 +148,10 @@ def pair_pass(x, v, w, F, T, invm, invI, h, r, mat, mp, pairs, ph, pp, pg, pn, l
             if evaluate(p, hh, g, delta, n, ai, aj, vip, vjp, wip, wjp, v[i], v[j], w[i], w[j], dt, new, prel[q],
                         sc[:4]):
                 pbond[q] = False
-            pslip[q, 0] += g[L.G_DSLIDE]
-            pslip[q, 1] += g[L.G_DROLL]
-            pslip[q, 2] += g[L.G_DTWIST]
-            pslip[q, 3] += g[L.G_ST] + g[L.G_SR] + g[L.G_SQ]
+            pslip[q, S_SLIDE] += g[L.G_DSLIDE]
+            pslip[q, S_ROLL] += g[L.G_DROLL]
+            pslip[q, S_TWIST] += g[L.G_DTWIST]
+            pslip[q, S_STIFF] += g[L.G_ST] + g[L.G_SR] + g[L.G_SQ]
             body_wrench(g, n, ai, aj, pf[q], pti[q], ptj[q])
             pn[q, 0], pn[q, 1], pn[q, 2] = n[0], n[1], n[2]
         for k in range(NMECH):
@@ -160,10 +165,8 @@ def pair_pass(x, v, w, F, T, invm, invI, h, r, mat, mp, pairs, ph, pp, pg, pn, l
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, csr_sgn, pf, pti, ptj,
-                  wgeom, wmat, wh, wpp, wg, wn, wrel, wslip, F, T, fb, gvec, fp, grid, gas, step, seed, dt, kick,
-                  drift, lo, Lb, periodic, power, wpart, dbuf):
-    """Per particle: gather its pair forces, its wall contacts, body forces, then (if kick) the closing half
+def particle_pass(P, C, W, dbuf, E, step, dt, kick, drift, power):
+    """Per particle of P: gather its pair forces, its wall contacts, body forces, then (if kick) the closing half
     kick v += F/m dt/2 in place (v, w hold the drift velocities on entry; the dampers' predictor
     v + F_old/m dt/2 is formed first, as scalars); then (if drift) the next step's opening half kick and
     drift (periodic wrap). One pass over the particles per step. Walls and body forces: the power of
@@ -173,6 +176,11 @@ def particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, cs
     per particle or contact), puts its power sum in ``wpart[block]`` and its largest |v|^2 after the drift in
     ``dbuf[block]``; the blocks are summed in order (the same for any thread count). Each particle writes
     only its own rows. Returns (the summed wall and body-force powers, the largest |v|^2)."""
+    x, v, w, F, T, fb, r, invm, invI = P.x, P.v, P.w, P.F, P.T, P.fb, P.r, P.invm, P.invI
+    mat, alive = P.mat, P.alive
+    csr_start, csr_idx, csr_sgn, pf, pti, ptj = C.start, C.idx, C.sgn, C.f, C.ti, C.tj
+    wgeom, wmat, wh, wpp, wg, wn, wrel, wslip, wpart = W.geom, W.mat, W.h, W.p, W.g, W.n, W.rel, W.slip, W.part
+    mp, lo, Lb, periodic, gvec, fp, grid, gas, seed = E.mp, E.lo, E.Lb, E.periodic, E.gvec, E.fp, E.grid, E.gas, E.seed
     zero = np.zeros(3)
     h = 0.5 * dt
     a, b = (2.0, -h) if power == 1 else (4.0, -4.0 * h)
@@ -188,7 +196,7 @@ def particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, cs
         pw = np.empty(NMECH)
         vmax2 = 0.0
         for i in range(blk * PB, min(N, (blk + 1) * PB)):
-            if HAS_WALLS or HAS_BODY:  # noqa: F821
+            if HAS_WALLS or HAS_BODY:
                 if power > 0 and alive[i]:
                     old_state_power(i, a, b, wg, wn, r, v, w, F, T, invm, invI, fb, acc, pw, sc[11:16])
             vp0 = v[i, 0] + F[i, 0] * invm[i] * h
@@ -199,7 +207,7 @@ def particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, cs
             wp2 = w[i, 2] + T[i, 2] * invI[i] * h
             # the new force and torque accumulate in scalars and are stored once
             f0 = f1 = f2 = t0 = t1 = t2 = 0.0
-            if HAS_BODY:  # noqa: F821   (no body forces: fb is never touched)
+            if HAS_BODY:  # (no body forces: fb is never touched)
                 for k in range(3):
                     fb[i, k] = 0.0
             if not alive[i]:
@@ -207,7 +215,7 @@ def particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, cs
                     F[i, k] = 0.0
                     T[i, k] = 0.0
                 continue
-            if not (HAS_WALLS or HAS_BODY) and csr_start[i] == csr_start[i + 1]:  # noqa: F821
+            if not (HAS_WALLS or HAS_BODY) and csr_start[i] == csr_start[i + 1]:
                 # a free particle (no listed pair; a bond is always listed and an unbonded pair's force is
                 # zero): F = T = 0 already, v and w do not change; only the drift. Most particles of a dilute
                 # scene take this path, which reads x and v only.
@@ -225,7 +233,7 @@ def particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, cs
                 else:
                     f0, f1, f2 = f0 - pf[q, 0], f1 - pf[q, 1], f2 - pf[q, 2]
                     t0, t1, t2 = t0 + ptj[q, 0], t1 + ptj[q, 1], t2 + ptj[q, 2]
-            if HAS_WALLS:  # noqa: F821
+            if HAS_WALLS:
                 for s in range(wgeom.shape[0]):
                     hh = wh[i, s]
                     if hh[L.H_BOND] == 0.0 and wall_gap(wgeom[s], x[i], r[i]) > 0.0:
@@ -244,36 +252,36 @@ def particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, cs
                     wpi[0], wpi[1], wpi[2] = wp0, wp1, wp2
                     evaluate(p, hh, g, delta, n, ai, 0.0, vpi, zero, wpi, zero, v[i], zero, w[i], zero, dt,
                              new, wrel[i, s], esc)
-                    wslip[i, s, 0] += g[L.G_DSLIDE]
-                    wslip[i, s, 1] += g[L.G_DROLL]
-                    wslip[i, s, 2] += g[L.G_DTWIST]
-                    wslip[i, s, 3] += g[L.G_ST] + g[L.G_SR] + g[L.G_SQ]
+                    wslip[i, s, S_SLIDE] += g[L.G_DSLIDE]
+                    wslip[i, s, S_ROLL] += g[L.G_DROLL]
+                    wslip[i, s, S_TWIST] += g[L.G_DTWIST]
+                    wslip[i, s, S_STIFF] += g[L.G_ST] + g[L.G_SR] + g[L.G_SQ]
                     body_wrench(g, n, ai, 0.0, Fw, Tw, Tj)
                     f0, f1, f2 = f0 + Fw[0], f1 + Fw[1], f2 + Fw[2]
                     t0, t1, t2 = t0 + Tw[0], t1 + Tw[1], t2 + Tw[2]
                     for k in range(3):
                         wn[i, s, k] = n[k]
             m = 1.0 / invm[i]
-            if HAS_GRAVITY:  # noqa: F821
+            if HAS_GRAVITY:
                 for k in range(3):
                     fb[i, k] += m * gvec[k]
-            if HAS_DRAG:  # noqa: F821
-                flow(x[i], fp, grid, u)  # noqa: F821
-                cc = cunningham_nb(r[i], gas[1])
+            if HAS_DRAG:
+                flow(x[i], fp, grid, u)
+                cc = cunningham_nb(r[i], gas[GAS_MFP])
                 f = 1.0
-                if FINITE_RE:  # noqa: F821
+                if FINITE_RE:
                     rel = math.sqrt((u[0] - vp0) ** 2 + (u[1] - vp1) ** 2 + (u[2] - vp2) ** 2)
-                    f = 1.0 + 0.15 * (2.0 * r[i] * gas[2] * rel / gas[0]) ** 0.687
-                zeta = 6.0 * math.pi * gas[0] * r[i] / cc
+                    f = 1.0 + 0.15 * (2.0 * r[i] * gas[GAS_RHO] * rel / gas[GAS_MU]) ** 0.687
+                zeta = 6.0 * math.pi * gas[GAS_MU] * r[i] / cc
                 fb[i, 0] += zeta * f * (u[0] - vp0)
                 fb[i, 1] += zeta * f * (u[1] - vp1)
                 fb[i, 2] += zeta * f * (u[2] - vp2)
-            if HAS_BROWNIAN:  # noqa: F821
-                cc = cunningham_nb(r[i], gas[1])
-                amp = math.sqrt(2.0 * K_B * gas[3] * 6.0 * math.pi * gas[0] * r[i] / cc / dt)
+            if HAS_BROWNIAN:
+                cc = cunningham_nb(r[i], gas[GAS_MFP])
+                amp = math.sqrt(2.0 * K_B * gas[GAS_T] * 6.0 * math.pi * gas[GAS_MU] * r[i] / cc / dt)
                 for k in range(3):
                     fb[i, k] += amp * normal_deviate(seed, step, i, k)
-            if HAS_BODY:  # noqa: F821
+            if HAS_BODY:
                 f0, f1, f2 = f0 + fb[i, 0], f1 + fb[i, 1], f2 + fb[i, 2]
             F[i, 0], F[i, 1], F[i, 2] = f0, f1, f2
             T[i, 0], T[i, 1], T[i, 2] = t0, t1, t2
@@ -284,12 +292,12 @@ def particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, cs
                 x[i, k] = wrap(x[i, k] + v[i, k] * cx, lo[k], Lb[k], periodic[k])
                 v2 += v[i, k] * v[i, k]
             vmax2 = max(vmax2, v2)
-        if HAS_WALLS or HAS_BODY:  # noqa: F821   (wpart has no rows otherwise)
+        if HAS_WALLS or HAS_BODY:  # (wpart has no rows otherwise)
             for k in range(NMECH + 1):
                 wpart[blk, k] = acc[k]
         dbuf[blk] = vmax2
     tot = np.zeros(NMECH + 1)
-    if HAS_WALLS or HAS_BODY:  # noqa: F821
+    if HAS_WALLS or HAS_BODY:
         if power > 0:
             for blk in range(nb):               # in block order: the same whatever the thread count
                 for k in range(NMECH + 1):
@@ -308,8 +316,8 @@ def old_state_power(i, a, b, wg, wn, r, v, w, F, T, invm, invI, fb, acc, P, sc):
     boundary_velocity(a, b, v, F, invm, i, vi)
     boundary_velocity(a, b, w, T, invI, i, wi)
     for k in range(3):
-        acc[NMECH] += fb[i, k] * vi[k]
-    if HAS_WALLS:  # noqa: F821
+        acc[W_BODY] += fb[i, k] * vi[k]
+    if HAS_WALLS:
         zero[0] = zero[1] = zero[2] = 0.0
         for s in range(wg.shape[1]):
             g = wg[i, s]
@@ -334,17 +342,19 @@ def wrap(xk, lo, L, periodic):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def pair_power(pairs, pg, pn, r, v, w, F, T, invm, invI, c, part):
+def pair_power(P, C, c):
     """Sum over contacts of each mechanism's power against the half-kick velocity sums ``2 v + c F/m``
     (here c = -dt/2 after the closing kick of a call's last step: v_h + v_n+1), in the blocks of pair_pass."""
-    P = pairs.shape[0]
-    nb = (P + PB - 1) // PB
+    r, v, w, F, T, invm, invI = P.r, P.v, P.w, P.F, P.T, P.invm, P.invI
+    pairs, pg, pn, part = C.ij, C.g, C.n, C.part
+    NQ = pairs.shape[0]
+    nb = (NQ + PB - 1) // PB
     for blk in prange(nb):
         acc = np.zeros(NMECH)
         pw = np.empty(NMECH)
         sc = np.empty((6, 3))
         vi, vj, wi, wj, vs, wr = sc[0], sc[1], sc[2], sc[3], sc[4], sc[5]
-        for q in range(blk * PB, min(P, (blk + 1) * PB)):
+        for q in range(blk * PB, min(NQ, (blk + 1) * PB)):
             g = pg[q]
             if g[L.G_A] == 0.0 and g[L.G_FNE] == 0.0:
                 continue
@@ -367,24 +377,27 @@ def pair_power(pairs, pg, pn, r, v, w, F, T, invm, invI, c, part):
 
 
 @njit(cache=True)
-def wall_power(alive, wg, wn, r, v, w, F, T, invm, invI, c, fb):
+def wall_power(P, W, c):
     """Power of the wall contacts and of the body forces against ``2 v + c F/m`` (the closing half kick of a
     call's last step); nothing to do when the scene has neither."""
     tot = np.zeros(NMECH + 1)
-    if not (HAS_WALLS or HAS_BODY):  # noqa: F821
+    if not (HAS_WALLS or HAS_BODY):
         return tot
-    P = np.empty(NMECH)
+    pw = np.empty(NMECH)
     sc = np.empty((5, 3))
+    alive = P.alive
     for i in range(alive.shape[0]):
         if alive[i]:
-            old_state_power(i, 2.0, c, wg, wn, r, v, w, F, T, invm, invI, fb, tot, P, sc)
+            old_state_power(i, 2.0, c, W.g, W.n, P.r, P.v, P.w, P.F, P.T, P.invm, P.invI, P.fb, tot, pw, sc)
     return tot
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def kick_drift(x, v, w, F, T, invm, invI, alive, dt, lo, Lb, periodic, dbuf):
+def kick_drift(P, E, dt, dbuf):
     """The first step of a call: half kick in place (v, w become the drift velocities) and drift x
     (periodic wrap); returns the largest |v|^2."""
+    x, v, w, F, T, invm, invI, alive = P.x, P.v, P.w, P.F, P.T, P.invm, P.invI, P.alive
+    lo, Lb, periodic = E.lo, E.Lb, E.periodic
     for i in prange(x.shape[0]):
         v2 = 0.0
         if alive[i]:
@@ -398,8 +411,9 @@ def kick_drift(x, v, w, F, T, invm, invI, alive, dt, lo, Lb, periodic, dbuf):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def max_displacement2(x, xref, alive, Lb, periodic, dbuf):
+def max_displacement2(P, E, dbuf):
     """The largest squared displacement since the last list build (minimum image)."""
+    x, xref, alive, Lb, periodic = P.x, P.xref, P.alive, E.Lb, E.periodic
     for i in prange(x.shape[0]):
         d2 = 0.0
         if alive[i]:
@@ -411,36 +425,33 @@ def max_displacement2(x, xref, alive, Lb, periodic, dbuf):
 
 
 @njit(cache=True)
-def advance(nsteps, step0, dt, skin, x, v, w, F, T, fb, r, invm, invI, mat, alive, mp, pairs, ph, pp, pg, pn,
-            csr_start, csr_idx, csr_sgn, pf, pti, ptj, prel, pslip, wgeom, wmat, wh, wpp, wg, wn, wrel, wslip,
-            gvec, fp, grid, gas, seed, lo, Lb, periodic, xref, work, dbuf, part, wpart, trav, pbond):
-    """Up to nsteps kick-drift-kick steps; stops early (returns steps done, trav[1] = 1) when the list needs
-    a rebuild. Only x, v, w, F, T are stepped: every velocity the energy work and the dampers need is linear
+def advance(nsteps, step0, dt, skin, P, C, W, T, E):
+    """Up to nsteps kick-drift-kick steps of the particles P, pairs C, wall contacts W, tallies T in the
+    field E (agglo/state.py); stops early (returns steps done, trav[TRAV_REBUILD] = 1) when the list needs a
+    rebuild. Only x, v, w, F, T are stepped: every velocity the energy work and the dampers need is linear
     in v and F and is formed where it is used. Two passes per step: pair_pass, then particle_pass (gather,
     closing kick, and the next step's opening kick and drift).
 
-    Neighbour-list check: trav[0] bounds every particle's displacement since the last build by the sum of
-    max|v| dt over the steps; only when that bound passes skin/2 is the exact displacement computed (and
-    the bound reset to it). The rebuild step is the same as with an exact check every step."""
+    Neighbour-list check: trav[TRAV_BOUND] bounds every particle's displacement since the last build by the
+    sum of max|v| dt over the steps; only when that bound passes skin/2 is the exact displacement computed
+    (and the bound reset to it). The rebuild step is the same as with an exact check every step."""
     h = 0.5 * dt
     half = 0.5 * skin
-    trav[1] = 0.0
-    vmax2 = kick_drift(x, v, w, F, T, invm, invI, alive, dt, lo, Lb, periodic, dbuf)
+    work, trav, dbuf = T.work, T.trav, T.dbuf
+    trav[TRAV_REBUILD] = 0.0
+    vmax2 = kick_drift(P, E, dt, dbuf)
     for s in range(nsteps):
-        trav[0] += math.sqrt(vmax2) * dt
-        if trav[0] > half:
-            trav[0] = math.sqrt(max_displacement2(x, xref, alive, Lb, periodic, dbuf))
-        last = s == nsteps - 1 or trav[0] > half
+        trav[TRAV_BOUND] += math.sqrt(vmax2) * dt
+        if trav[TRAV_BOUND] > half:
+            trav[TRAV_BOUND] = math.sqrt(max_displacement2(P, E, dbuf))
+        last = s == nsteps - 1 or trav[TRAV_BOUND] > half
         pw = 1 if s == 0 else 2
-        work[:NMECH] += pair_pass(x, v, w, F, T, invm, invI, h, r, mat, mp, pairs, ph, pp, pg, pn, lo, Lb, periodic,
-                                  dt, pf, pti, ptj, prel, pslip, pw, part, pbond) * 0.25 * dt
-        wp, vmax2 = particle_pass(x, v, w, r, invm, invI, mat, alive, mp, csr_start, csr_idx, csr_sgn, pf, pti, ptj,
-                                  wgeom, wmat, wh, wpp, wg, wn, wrel, wslip, F, T, fb, gvec, fp, grid, gas, step0 + s,
-                                  seed, dt, True, not last, lo, Lb, periodic, pw, wpart, dbuf)
+        work[:NMECH] += pair_pass(P, C, E, h, dt, pw) * 0.25 * dt
+        wp, vmax2 = particle_pass(P, C, W, dbuf, E, step0 + s, dt, True, not last, pw)
         work += wp * 0.25 * dt
         if last:                          # the closing half kick's power of the last step
-            work[:NMECH] += pair_power(pairs, pg, pn, r, v, w, F, T, invm, invI, -h, part) * 0.25 * dt
-            work += wall_power(alive, wg, wn, r, v, w, F, T, invm, invI, -h, fb) * 0.25 * dt
-            trav[1] = 1.0 if trav[0] > half else 0.0
+            work[:NMECH] += pair_power(P, C, -h) * 0.25 * dt
+            work += wall_power(P, W, -h) * 0.25 * dt
+            trav[TRAV_REBUILD] = 1.0 if trav[TRAV_BOUND] > half else 0.0
             return s + 1
     return nsteps

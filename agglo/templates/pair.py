@@ -1,15 +1,20 @@
 """TEMPLATE of the pair integrator (see agglo/pair.py for the method). Not imported as it is:
 agglo.kernels.generate() writes it into a module with ``law`` (the composed contact law) and ``IS_WALL``
-bound, so numba can cache the result on disk like any module-level function."""
+bound in place of the ``BOUND_BY_GENERATOR`` import, so numba can cache the result on disk like any
+module-level function."""
 import math
 
 import numpy as np
 from numba import njit
 
+from BOUND_BY_GENERATOR import IS_WALL, law
+
 from agglo.contact import layout as L
 from agglo.contact.wrench import (NW, W_ND, W_QD, W_RD, W_TD, W_TF, body_wrench, mechanism_powers, relative_kinematics,
                                   sphere_arms, wall_arm)
-from agglo.pair_layout import *  # noqa: F401,F403  (tally/output slots, step-control constants)
+from agglo.pair_layout import (BREAK_APPROACH, O_AMAX, O_DMAX, O_KE, O_KE0, O_NB, O_NREC, O_STATUS, O_STEPS, O_T, O_U,
+                               O_WSUM, RAMP_LEVELS, REBOUND, STICK, STICK_UNPROVED, T_HYST, T_ND, T_ROLL, T_SLIDE,
+                               T_STIFF, T_TD, T_TWIST)
 
 
 @njit(cache=True)
