@@ -345,7 +345,7 @@ def wrap(xk, lo, L, periodic):
 def pair_power(P, C, c):
     """Sum over contacts of each mechanism's power against the half-kick velocity sums ``2 v + c F/m``
     (here c = -dt/2 after the closing kick of a call's last step: v_h + v_n+1), in the blocks of pair_pass."""
-    r, v, w, F, T, invm, invI = P.r, P.v, P.w, P.F, P.T, P.invm, P.invI
+    v, w, F, T, invm, invI = P.v, P.w, P.F, P.T, P.invm, P.invI
     pairs, pg, pn, part = C.ij, C.g, C.n, C.part
     NQ = pairs.shape[0]
     nb = (NQ + PB - 1) // PB

@@ -1,0 +1,75 @@
+"""The kernel generator: templates' declared names are checked, the cache key covers only a kernel's sources,
+and the contact layout assembled from the laws' declarations is a partition of each array."""
+import shutil
+
+import pytest
+
+from agglo.contact import DEFAULT_SELECTION
+from agglo.contact import layout as L
+from agglo.fluid import FLOWS
+from agglo.kernels import _PKG, TemplateError, kernel_key, kernel_sources, module_source, template_text
+
+MANY = dict(HAS_WALLS=True, HAS_GRAVITY=False, HAS_DRAG=True, HAS_BROWNIAN=False, FINITE_RE=False, HAS_BODY=True,
+            BREAK_OVERLAP=True, DAMP_FACTOR=1.0)
+
+
+def plant(tmp_path, text):
+    (tmp_path / "templates").mkdir(exist_ok=True)
+    (tmp_path / "templates" / "bad.py").write_text(text)
+    return tmp_path
+
+
+GOOD = "from BOUND_BY_GENERATOR import K, law\n\n\ndef f(x):\n    return law(x) * K\n"
+
+
+def test_a_planted_template_is_checked(tmp_path):
+    root = plant(tmp_path, GOOD)
+    assert "BOUND_BY_GENERATOR" not in template_text("bad", {"K", "law"}, root)      # the marker import is gone
+    with pytest.raises(TemplateError, match=r"bad.py: uses Q without declaring"):
+        template_text("bad", {"K", "law"}, plant(tmp_path, GOOD.replace("* K", "* K * Q")))
+    with pytest.raises(TemplateError, match=r"declares Z but never uses"):
+        template_text("bad", {"K", "law", "Z"}, plant(tmp_path, GOOD.replace("K, law", "K, Z, law")))
+    with pytest.raises(TemplateError, match=r"declares K, which the generator does not bind"):
+        template_text("bad", {"law"}, plant(tmp_path, GOOD))
+    with pytest.raises(TemplateError, match=r"does not declare HAS_X, which the generator binds"):
+        template_text("bad", {"K", "law", "HAS_X"}, plant(tmp_path, GOOD))
+
+
+def test_the_shipped_templates_pass_and_a_missing_binding_is_refused():
+    src = module_source("many", DEFAULT_SELECTION, MANY, {"flow": FLOWS["uniform"]})
+    assert "from BOUND_BY_GENERATOR" not in src and "def advance(" in src
+    module_source("pair", DEFAULT_SELECTION, dict(IS_WALL=False))
+    with pytest.raises(TemplateError, match="HAS_WALLS, which the generator does not bind"):
+        module_source("many", DEFAULT_SELECTION, {k: v for k, v in MANY.items() if k != "HAS_WALLS"},
+                      {"flow": FLOWS["uniform"]})
+
+
+def test_cache_key_covers_only_the_kernel_sources(tmp_path):
+    src = module_source("many", DEFAULT_SELECTION, MANY, {"flow": FLOWS["uniform"]})
+    root = tmp_path / "agglo"
+    shutil.copytree(_PKG, root, ignore=shutil.ignore_patterns("__pycache__"))
+    names = {f.relative_to(root).as_posix() for f in kernel_sources(src, root)}
+    assert {"kernels.py", "contact/sliding.py", "contact/layout.py", "contact/__init__.py", "__init__.py",
+            "partition.py", "walls.py", "state.py"} <= names
+    assert not names & {"cli.py", "scene.py", "run.py", "engine.py", "report.py"}
+    key = kernel_key(src, root)
+    assert key == kernel_key(src, _PKG)
+    with open(root / "cli.py", "a") as f:           # an unrelated module: the same kernel
+        f.write("\n# edited\n")
+    assert kernel_key(src, root) == key
+    with open(root / "contact" / "sliding.py", "a") as f:       # a law the kernel splices: a new kernel
+        f.write("\n# edited\n")
+    assert kernel_key(src, root) != key
+    assert kernel_key(src.replace("HAS_WALLS = True", "HAS_WALLS = False"), _PKG) != key
+
+
+def test_layout_is_a_partition_of_each_array():
+    for pre, size in (("P", L.NP), ("H", L.NH), ("G", L.NG)):
+        used = sorted((i, w) for i, w in L.SLOTS[pre].values())
+        covered = [k for i, w in used for k in range(i, i + w)]
+        assert covered == list(range(size)), pre           # every slot once, no gap, no overlap
+        for name, (i, _) in L.SLOTS[pre].items():
+            assert getattr(L, f"{pre}_{name}") == i
+    assert L.H_BOND == 0 and L.OWNERS["G_FCRIT"][0] == "normal"
+    with pytest.raises(RuntimeError, match="frozen"):
+        L.declare("late", params=("X",))
