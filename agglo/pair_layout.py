@@ -1,4 +1,4 @@
-"""Slots of the pair kernel's tally and output arrays, and its step-control constants."""
+"""Slots of the pair kernel's tally, output and history-record arrays, and its step-control constants."""
 # tally slots
 T_ND, T_TD, T_SLIDE, T_ROLL, T_TWIST, T_HYST, T_STIFF = range(7)
 NT = 7
@@ -11,3 +11,9 @@ BREAK_APPROACH = 0.2    # a step covers at most this fraction of the way left to
 HISTORY_COLUMNS = ("t", "delta", "a", "F_ne", "F_nd", "F_t", "xi_t", "roll_angle", "twist_angle", "KE",
                    "U_elastic", "D_normal_damping", "D_tangential_damping", "D_sliding", "D_rolling",
                    "D_twisting", "D_adhesion_hysteresis", "closure_J", "sliding_distance", "M_roll")
+# columns of a history record (one row of ``rec``), by name
+(C_T, C_DELTA, C_A, C_FNE, C_FND, C_FT, C_XIT, C_ROLL, C_TWIST, C_KE, C_U, C_DND, C_DTD, C_DSLIDE, C_DROLL, C_DTWIST,
+ C_DHYST, C_CLOSURE, C_SLIDEPATH, C_MROLL) = (HISTORY_COLUMNS.index(c) for c in (
+    "t", "delta", "a", "F_ne", "F_nd", "F_t", "xi_t", "roll_angle", "twist_angle", "KE", "U_elastic",
+    "D_normal_damping", "D_tangential_damping", "D_sliding", "D_rolling", "D_twisting", "D_adhesion_hysteresis",
+    "closure_J", "sliding_distance", "M_roll"))

@@ -5,7 +5,7 @@ HAS_GRAVITY, HAS_DRAG, HAS_BROWNIAN, HAS_BODY (any of the three), FINITE_RE, BRE
 piece that is off is a False constant, so numba removes its code: it costs nothing.
 
 State: the named containers of agglo/state.py, as arguments ``P`` (Particles), ``C`` (Pairs), ``W``
-(Walls), ``T`` (Tallies; ``Tq`` for the torque array where both appear), ``E`` (Field). The kernels take
+(Walls), ``T`` (Tallies: in advance only; elsewhere ``T`` is the torque array P.T), ``E`` (Field). The kernels take
 their fields into locals first, so the loops read plain arrays. Energy: ``work`` (NMECH + 1) accumulates
 the kick-drift-kick work of every mechanism and of the body forces (W_BODY); a contact's ``rel`` row the
 JKR hysteresis and the energy left in its springs at a break.

@@ -12,7 +12,9 @@ from BOUND_BY_GENERATOR import IS_WALL, law
 from agglo.contact import layout as L
 from agglo.contact.wrench import (NW, W_ND, W_QD, W_RD, W_TD, W_TF, body_wrench, mechanism_powers, relative_kinematics,
                                   sphere_arms, wall_arm)
-from agglo.pair_layout import (BREAK_APPROACH, O_AMAX, O_DMAX, O_KE, O_KE0, O_NB, O_NREC, O_STATUS, O_STEPS, O_T, O_U,
+from agglo.pair_layout import (BREAK_APPROACH, C_A, C_CLOSURE, C_DELTA, C_DHYST, C_DND, C_DROLL, C_DSLIDE,
+                               C_DTD, C_DTWIST, C_FND, C_FNE, C_FT, C_KE, C_MROLL, C_ROLL, C_SLIDEPATH, C_T, C_TWIST,
+                               C_U, C_XIT, O_AMAX, O_DMAX, O_KE, O_KE0, O_NB, O_NREC, O_STATUS, O_STEPS, O_T, O_U,
                                O_WSUM, RAMP_LEVELS, REBOUND, STICK, STICK_UNPROVED, T_HYST, T_ND, T_ROLL, T_SLIDE,
                                T_STIFF, T_TD, T_TWIST)
 
@@ -216,24 +218,25 @@ def run(X, V, W, invm, invI, rad, p, dt, t_max, max_steps, rec_every, rec, tally
             status = REBOUND
         if rec_every > 0 and nrec < rec.shape[0] and (step % rec_every == 0 or broke):
             r = rec[nrec]
-            r[0], r[1], r[2], r[3], r[4] = t, delta, g[L.G_A], g[L.G_FNE], g[L.G_FND]
-            r[5] = math.sqrt((g[L.G_FTS] + g[L.G_FTD] + g[L.G_FTF]) ** 2
-                             + (g[L.G_FTS + 1] + g[L.G_FTD + 1] + g[L.G_FTF + 1]) ** 2
-                             + (g[L.G_FTS + 2] + g[L.G_FTD + 2] + g[L.G_FTF + 2]) ** 2)
-            r[6] = math.sqrt(h[L.H_XT] ** 2 + h[L.H_XT + 1] ** 2 + h[L.H_XT + 2] ** 2)
-            r[7] = math.sqrt(h[L.H_XR] ** 2 + h[L.H_XR + 1] ** 2 + h[L.H_XR + 2] ** 2) / p[L.P_R]
-            r[8] = h[L.H_PHI]
-            r[9], r[10] = ke, U
-            r[11] = tally[T_ND]
-            r[12] = tally[T_TD]
-            r[13] = tally[T_SLIDE] - work[W_TF]
-            r[14] = tally[T_ROLL] - work[W_RD]
-            r[15] = tally[T_TWIST] - work[W_QD]
-            r[16] = tally[T_HYST]
-            r[18] = slide_path
-            r[19] = math.sqrt((g[L.G_MRS] + g[L.G_MRD]) ** 2 + (g[L.G_MRS + 1] + g[L.G_MRD + 1]) ** 2
-                              + (g[L.G_MRS + 2] + g[L.G_MRD + 2]) ** 2)
-            r[17] = ke + U + r[11] + r[12] + r[13] + r[14] + r[15] + r[16] - tally[T_STIFF] - ke0
+            r[C_T], r[C_DELTA], r[C_A], r[C_FNE], r[C_FND] = t, delta, g[L.G_A], g[L.G_FNE], g[L.G_FND]
+            r[C_FT] = math.sqrt((g[L.G_FTS] + g[L.G_FTD] + g[L.G_FTF]) ** 2
+                                + (g[L.G_FTS + 1] + g[L.G_FTD + 1] + g[L.G_FTF + 1]) ** 2
+                                + (g[L.G_FTS + 2] + g[L.G_FTD + 2] + g[L.G_FTF + 2]) ** 2)
+            r[C_XIT] = math.sqrt(h[L.H_XT] ** 2 + h[L.H_XT + 1] ** 2 + h[L.H_XT + 2] ** 2)
+            r[C_ROLL] = math.sqrt(h[L.H_XR] ** 2 + h[L.H_XR + 1] ** 2 + h[L.H_XR + 2] ** 2) / p[L.P_R]
+            r[C_TWIST] = h[L.H_PHI]
+            r[C_KE], r[C_U] = ke, U
+            r[C_DND] = tally[T_ND]
+            r[C_DTD] = tally[T_TD]
+            r[C_DSLIDE] = tally[T_SLIDE] - work[W_TF]
+            r[C_DROLL] = tally[T_ROLL] - work[W_RD]
+            r[C_DTWIST] = tally[T_TWIST] - work[W_QD]
+            r[C_DHYST] = tally[T_HYST]
+            r[C_SLIDEPATH] = slide_path
+            r[C_MROLL] = math.sqrt((g[L.G_MRS] + g[L.G_MRD]) ** 2 + (g[L.G_MRS + 1] + g[L.G_MRD + 1]) ** 2
+                                   + (g[L.G_MRS + 2] + g[L.G_MRD + 2]) ** 2)
+            r[C_CLOSURE] = (ke + U + r[C_DND] + r[C_DTD] + r[C_DSLIDE] + r[C_DROLL] + r[C_DTWIST] + r[C_DHYST]
+                            - tally[T_STIFF] - ke0)
             nrec += 1
         if broke:
             break
