@@ -188,6 +188,17 @@ def run_cli(*args):
     return subprocess.run([sys.executable, "-m", "agglo", *args], capture_output=True, text=True, timeout=900)
 
 
+@pytest.mark.parametrize("edit,needle", [
+    (lambda st, m: m.update(version=2), "format version 2;"),
+    (lambda st, m: m.update(layout=m["layout"].replace("H_UOFF 2", "H_UOFF 9")), "another contact layout"),
+])
+def test_other_format_version_or_contact_layout_is_refused(ckpt, tmp_path, edit, needle):
+    path, out = fresh_copy(ckpt, tmp_path)
+    rewrite(out, edit)
+    msg = refusal(path, out)
+    assert needle in msg, msg
+
+
 def test_cli_refusal_is_one_line_exit_2(ckpt, tmp_path):
     path, out = fresh_copy(ckpt, tmp_path, materials=[{"name": "default", "gamma": 0.03}])
     p = run_cli("run", path, "--out", str(out), "--resume", "--quiet")
