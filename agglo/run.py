@@ -325,7 +325,7 @@ class Runner:
         meta = dict(st.get("_attrs", {})) if isinstance(st, dict) else {}
         if not meta:
             self._refuse(path, "not an agglo checkpoint (no state group with its attributes)")
-        version = meta.get("version")
+        version = _canon(meta.get("version"))
         if version != CHECKPOINT_VERSION:
             self._refuse(path, f"format version {version!r}; this agglo reads version {CHECKPOINT_VERSION} "
                                "(rerun from the start)")
