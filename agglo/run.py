@@ -297,8 +297,8 @@ class Runner:
         s = self.sysm
         s.fold_pair_tallies()
         state = {k: getattr(s, k) for k in STATE_ARRAYS}
-        meta = dict(version=CHECKPOINT_VERSION, layout=layout_text(), step=s.step, time=s.time, count=s.count, rebuilds=s.rebuilds,
-                    ke0=s.ke0, skin=s.skin, escaped=self.escaped, n_src=json.dumps(self.n_src),
+        meta = dict(version=CHECKPOINT_VERSION, layout=layout_text(), step=s.step, time=s.time, count=s.count,
+                    rebuilds=s.rebuilds, ke0=s.ke0, skin=s.skin, escaped=self.escaped, n_src=json.dumps(self.n_src),
                     frames=json.dumps(self.frames), scene=self.scene.name,
                     physics=json.dumps(self.physics),
                     physics_sha256=hashlib.sha256(json.dumps(self.physics).encode()).hexdigest())

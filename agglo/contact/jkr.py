@@ -36,7 +36,8 @@ from ..jit import hot
 
 from . import layout as L
 
-L.declare('normal', params=('R', 'EEFF', 'GAMMA', 'FC', 'A0', 'DC', 'C', 'K2', 'ABREAK', 'DBREAK', 'ATOUCH', 'U0', 'UBREAK'),
+L.declare('normal', params=('R', 'EEFF', 'GAMMA', 'FC', 'A0', 'DC', 'C', 'K2', 'ABREAK', 'DBREAK', 'ATOUCH', 'U0',
+                          'UBREAK'),
           history=('A', 'UOFF'),
           output=('A', 'FNE', 'FCRIT', 'UN'))
 

@@ -85,8 +85,9 @@ def boundary_velocity(a, b, v, F, invm, i, out):
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def pair_pass(P, C, E, h, dt, power):
-    """Contacts of the listed pairs C of the particles P (field E). v, w hold the drift velocities v_n+1/2 and F, T the forces of the
-    previous evaluation (state n); the dampers' predictor v + F/m h is formed here, only for pairs in contact.
+    """Contacts of the listed pairs C of the particles P (field E). v, w hold the drift velocities v_n+1/2
+    and F, T the forces of the previous evaluation (state n); the dampers' predictor v + F/m h is formed
+    here, only for pairs in contact.
 
     Before a pair is re-evaluated, the power of its state-n forces is taken: ``power`` 1 is the opening half
     kick of the first step of a call, against v_n + v_n+1/2 = 2 v - h F/m; 2 is a step boundary inside a
