@@ -41,7 +41,7 @@ def dump(out, S=2000, D=40000):
     data["output"] = dict(every=D // 4, checkpoint_every=D // 2, vtk=False, png=False)
     with tempfile.TemporaryDirectory() as tmp:
         r = Runner(Scene(data, str(path)), os.path.join(tmp, "o"), progress=False)
-        summ = r.run()
+        r.run()
     s = r.sysm
     E = s.energy()
     res.update(demo_x=s.x, demo_v=s.v, demo_w=s.w, demo_totals=s.totals, demo_work=s.work, demo_wh=s.wh,
