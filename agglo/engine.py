@@ -17,6 +17,7 @@ work, ``KE + U + sum(D) - S - KE0 - W_body`` is the closure error (integration e
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -26,8 +27,10 @@ from .contact.wrench import NW as NMECH, W_ND, W_NEL, W_QD, W_QS, W_RD, W_RS, W_
 from .fluid import FLOWS
 from .materials import M_E, M_GAMMA, M_NU, material_table
 from .partition import PB, carry_history, cell_counts, pair_list, particle_pairs
+from .reorder import renumber
 from .state import (NREL, NSLIP, NTOT, TOT_HYST, TOT_IN, TOT_OUT, TOT_ROLL, TOT_SLIDE, TOT_SPRING, TOT_STIFF,
                     TOT_TWIST, TRAV_REBUILD, W_BODY, Field, Pairs, Particles, Tallies, Walls)
+from .threads import ThreadChooser
 
 
 SERIAL_BELOW = 4000     # live particles below which one thread is faster than two (measured here: 3000 vs 6000)
@@ -86,6 +89,10 @@ class System:
         self.ke0 = None
         self.rebuilds = 0
         self.count = 0                  # particles ever added
+        self.threads = ThreadChooser()
+        # renumbering in cell order at list builds (agglo/reorder.py): ids[slot] = the particle's id
+        self.renumber = False
+        self.ids = np.arange(N)
 
     @property
     def seed(self):
@@ -93,7 +100,8 @@ class System:
 
     # ------------------------------------------------------------------ particles
     def add(self, x, v, r, rho, mat=0, w=None):
-        """Add particles (arrays). Returns their indices. Refuses overlaps with live particles."""
+        """Add particles (arrays). Returns their ids (their slots until a renumbering, System.ids). Refuses
+        overlaps with live particles."""
         x, v, r = np.atleast_2d(x).astype(float), np.atleast_2d(v).astype(float), np.atleast_1d(r).astype(float)
         n = len(r)
         idx = np.arange(self.count, self.count + n)
@@ -170,6 +178,8 @@ class System:
                 raise ValueError(f"periodic box edge {self.Lb[k]:.3g} m on axis {'xyz'[k]} is below twice the "
                                  f"interaction cutoff {cell:.3g} m (2 r_max + break reach + skin)")
         nc = cell_counts(self.Lb, self.periodic, cell, int(self.alive.sum()))
+        if self.renumber:
+            renumber(self, nc)
         new = pair_list(self.x, self.r, self.alive, self.lo, self.Lb, self.periodic, reach, nc)
         self.fold_pair_tallies()
         old = self.pair_list
@@ -204,19 +214,22 @@ class System:
             self._first_forces()
         import numba
         threads = numba.get_num_threads()
-        if int(self.alive.sum()) < SERIAL_BELOW:
-            numba.set_num_threads(1)
+        most = 1 if int(self.alive.sum()) < SERIAL_BELOW else threads
         try:
-            self._run(nsteps)
+            self._run(nsteps, most)
         finally:
             numba.set_num_threads(threads)
 
-    def _run(self, nsteps):
+    def _run(self, nsteps, most):
         done = 0
         k = self.kernel
         while done < nsteps:
-            s = k.advance(nsteps - done, self.step, self.dt, self.skin, self.particles, self.pair_list,
-                          self.wall_contacts, self.tallies, self.field)
+            # stretches end at multiples of threads.CHUNK steps, each on the thread count that pays (agglo/threads.py)
+            n = self.threads.begin(self.step, nsteps - done, most, self.count)
+            t0 = time.perf_counter()
+            s = k.advance(n, self.step, self.dt, self.skin, self.particles, self.pair_list, self.wall_contacts,
+                          self.tallies, self.field)
+            self.threads.end(s, time.perf_counter() - t0)
             done += s
             self.step += s
             self.time = self.step * self.dt

@@ -42,12 +42,13 @@ from .output import plots, read_h5, write_h5, write_pvd, write_vtu
 from .state import CHECKPOINT_FIELDS, Particles, Tallies
 
 CHECK = 200
-CHECKPOINT_VERSION = 3   # 3: contact layout assembled from the laws' declarations (agglo/contact/layout.py)
+CHECKPOINT_VERSION = 3   # 3: contact layout from the laws' declarations (agglo/contact/layout.py); the id map
 ETA_AFTER_S = 3.0        # seconds of measured stepping before the first ETA
-# the state's arrays (agglo/state.py CHECKPOINT_FIELDS), under their System names (agglo.engine.VIEWS)
+# the state's arrays (agglo/state.py CHECKPOINT_FIELDS), under their System names (agglo.engine.VIEWS), and the
+# id map of the renumbering (System.ids, agglo/reorder.py)
 STATE_ARRAYS = tuple(name for c, fields in CHECKPOINT_FIELDS.items() for f in fields
-                     for name, cf in VIEWS.items() if cf == (c, f))
-PAIR_ARRAYS = tuple(name for name in STATE_ARRAYS if VIEWS[name][0] == "pair_list")   # one row per listed pair
+                     for name, cf in VIEWS.items() if cf == (c, f)) + ("ids",)
+PAIR_ARRAYS = tuple(name for name in STATE_ARRAYS if name in VIEWS and VIEWS[name][0] == "pair_list")
 # temporary files of our own atomic writes, left behind only when a process is killed mid-write
 OWN_PART = re.compile(r"^\.(frame_\d{5}\.vtu|frames\.pvd|timeseries\.h5|checkpoint\.h5|summary\.json|deposit\.png)"
                       r"\..+\.part$")
@@ -245,6 +246,7 @@ class Runner:
         s, sc = self.sysm, self.scene
         stats, lab = analyse(s, self.injected())
         a = np.nonzero(s.alive)[0]
+        a = a[np.argsort(s.ids[a], kind="stable")]       # rows in id order (slots may be renumbered)
         k = len(self.frames)
         if sc.out_vtk:
             lines = None
@@ -264,7 +266,7 @@ class Runner:
                 write_pvd(p, self.frames)
         else:
             self.frames.append((s.time, None))
-        self.series.append(dict(time=s.time, step=s.step, id=a, x=s.x[a].copy(), v=s.v[a].copy(), w=s.w[a].copy(),
+        self.series.append(dict(time=s.time, step=s.step, id=s.ids[a], x=s.x[a].copy(), v=s.v[a].copy(), w=s.w[a].copy(),
                                 r=s.r[a].copy(), rho=1.0 / (s.invm[a] * 4.0 / 3.0 * np.pi * s.r[a] ** 3),
                                 mat=s.mat[a].copy(), agglomerate=lab["agglomerate"][a].copy(),
                                 deposited=lab["deposited"][a].copy(), contacts=stats["contacts"],
@@ -358,8 +360,8 @@ class Runner:
             self._refuse(path, f"state fails its invariants: {bad}")
         from .contact import layout as L
         got = {k: np.array(st[k]) for k in STATE_ARRAYS}
-        field = {k: VIEWS[k][1] for k in STATE_ARRAYS}
-        of = lambda c: {field[k]: a for k, a in got.items() if VIEWS[k][0] == c}
+        s.ids = got.pop("ids")
+        of = lambda c: {VIEWS[k][1]: a for k, a in got.items() if VIEWS[k][0] == c}
         s.particles = Particles(**of("particles"))
         pl = of("pair_list")
         C = s.new_pairs(pl.pop("ij"))
@@ -482,6 +484,10 @@ def check_state(s, scene, st, meta, total):
     alive = np.asarray(st["alive"], bool)
     if alive[count:].any():
         return f"live particles at or above count {count}"
+    ids = np.asarray(st["ids"])
+    if not (np.array_equal(np.sort(ids[:count]), np.arange(count))
+            and np.array_equal(ids[count:], np.arange(count, s.N))):
+        return "the id map is not a permutation of the slots"
     if not isinstance(n_src, list) or len(n_src) != len(scene.sources) or not all(
             isinstance(n, int) and 0 <= n <= src["count"] for n, src in zip(n_src, scene.sources)):
         return f"source counters {n_src!r} do not fit the scene's {len(scene.sources)} source(s)"

@@ -179,7 +179,7 @@ def particle_pass(P, C, W, dbuf, E, step, dt, kick, drift, power):
     only its own rows. Returns (the summed wall and body-force powers, the largest |v|^2)."""
     x, v, w, F, T, fb, r, invm, invI = P.x, P.v, P.w, P.F, P.T, P.fb, P.r, P.invm, P.invI
     mat, alive = P.mat, P.alive
-    csr_start, csr_idx, csr_sgn, pf, pti, ptj = C.start, C.idx, C.sgn, C.f, C.ti, C.tj
+    csr_start, csr_idx, csr_sgn, pf, pti, ptj, pbond = C.start, C.idx, C.sgn, C.f, C.ti, C.tj, C.bond
     wgeom, wmat, wh, wpp, wg, wn, wrel, wslip, wpart = W.geom, W.mat, W.h, W.p, W.g, W.n, W.rel, W.slip, W.part
     mp, lo, Lb, periodic, gvec, fp, grid, gas, seed = E.mp, E.lo, E.Lb, E.periodic, E.gvec, E.fp, E.grid, E.gas, E.seed
     zero = np.zeros(3)
@@ -228,6 +228,8 @@ def particle_pass(P, C, W, dbuf, E, step, dt, kick, drift, power):
                 continue
             for t in range(csr_start[i], csr_start[i + 1]):
                 q = csr_idx[t]
+                if not pbond[q]:
+                    continue        # apart: its pf, pti, ptj are zero (one byte read instead of three rows)
                 if csr_sgn[t] > 0:
                     f0, f1, f2 = f0 + pf[q, 0], f1 + pf[q, 1], f2 + pf[q, 2]
                     t0, t1, t2 = t0 + pti[q, 0], t1 + pti[q, 1], t2 + pti[q, 2]
