@@ -223,9 +223,12 @@ def test_criterion_cli(capsys):
     assert main(["criterion", "--vn", "0.05", "--vt", "0.2", "--r1", "2.5e-6", "--r2", "wall", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["stick"] is True and d["v_cn"] > 0.05
-    assert main(["criterion", "--vn", "2", "--vt", "1", "--json"]) == 0
+    assert main(["criterion", "--vn", "2", "--vt", "1", "--r1", "2.5e-6", "--r2", "1e-6", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
-    assert d["stick"] is False and 0 < d["e_n"] < 1 and 0 < d["e_t"] <= 1
+    st, vno, vto = criteria.outcome(2.0, 1.0, 2.5e-6, 1e-6)      # the library's answer for the same impact
+    assert d["stick"] is False and not st
+    assert d["e_n"] == pytest.approx(float(vno) / 2.0, rel=1e-12)
+    assert d["e_t"] == pytest.approx(float(vto) / 1.0, rel=1e-12)
     assert main(["criterion", "--vn", "-1"]) == 2
 
 

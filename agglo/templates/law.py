@@ -1,12 +1,12 @@
 """TEMPLATE of the composed contact law (both engines call it). agglo.kernels.generate() replaces the
-``BOUND_BY_GENERATOR`` import with the bindings of ``normal, damp, slide, roll, twist`` to the selected
+``BOUND_BY_GENERATOR`` import with the bindings of ``normal, damping, sliding, rolling, twisting`` (agglo.contact.SLOTS) to the selected
 sub-model functions of agglo/contact/.
 
 law(p, h, delta, n, vn, vs, vs_drift, wrel, wrel_drift, dt, g): the ``vn``/``vs``/``wrel`` velocities are
 those at the evaluation time (dampers use them), the ``_drift`` ones those that moved the bodies over the
 last step (springs advance with them). Fills ``g`` (agglo/contact/layout.py) and updates the history ``h``.
 """
-from BOUND_BY_GENERATOR import damp, normal, roll, slide, twist
+from BOUND_BY_GENERATOR import damping, normal, rolling, sliding, twisting
 from agglo.jit import hot
 
 from agglo.contact import layout as L
@@ -15,8 +15,8 @@ from agglo.contact import layout as L
 @hot
 def law(p, h, delta, n, vn, vs, vs_drift, wrel, wrel_drift, dt, g):
     a = normal(p, h, delta, g)
-    damp(p, a, vn, g)
-    slide(p, h, a, n, vs, vs_drift, dt, g)
-    roll(p, h, a, n, wrel, wrel_drift, dt, g)
-    twist(p, h, a, n, wrel, wrel_drift, dt, g)
+    damping(p, a, vn, g)
+    sliding(p, h, a, n, vs, vs_drift, dt, g)
+    rolling(p, h, a, n, wrel, wrel_drift, dt, g)
+    twisting(p, h, a, n, wrel, wrel_drift, dt, g)
     h[L.H_A] = a
