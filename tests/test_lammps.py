@@ -100,10 +100,11 @@ def lmp_coag(tmp_path_factory):
 
 @pytest.mark.parametrize("gen,ranks", [("2021", 1), ("2021", 2), ("2025", 1), ("2025", 2)])
 def test_coag2k_agrees_with_agglo(gen, ranks, agglo_coag, lmp_coag, tmp_path, capsys):
-    """Tolerance: 2021 is agglo's law (tsuji = alpha sqrt(m* k_N)): the KE history agrees to 2e-3
-    (measured 3.7e-5: contacts that form a step apart). 2025's viscoelastic damping equals it only at
-    a = a_ref, so the dissipated energy differs: 5e-4 on the KE history (measured 1.7e-4; COAG2K loses 2 %
-    of its KE to contacts, LAMMPS 2025 0.9 % of that less). Ranks: the same run on 1 and 2 ranks agrees to 1e-9 (sum order only)."""
+    """Tolerance: 2021 is agglo's law (tsuji = alpha sqrt(m* k_N)): the KE history agrees to 1e-4
+    (measured 2.1e-5: contacts that form a step apart), the KE lost to contacts to 0.3 % of itself (measured
+    0.06 %). 2025's viscoelastic damping equals it only at a = a_ref, so the dissipated energy differs: 5e-4
+    on the KE history (measured 2.0e-4; COAG2K loses 2 % of its KE to contacts, LAMMPS 2025 1.0 % of that
+    less; tolerance 2 %). Ranks: the same run on 1 and 2 ranks agrees to 1e-9 (sum order only)."""
     from coupling.lammps import export
     need(gen, ranks)
     sc = coag_scene(tmp_path)
@@ -124,8 +125,8 @@ def test_coag2k_agrees_with_agglo(gen, ranks, agglo_coag, lmp_coag, tmp_path, ca
     with capsys.disabled():
         print(f"\n  COAG2K 2000 steps, LAMMPS {gen} on {ranks} rank(s): KE history max rel. diff {rel:.2e}; KE lost "
               f"{loss:.4%} (agglo) vs {loss_l:.4%} (LAMMPS); contacts {n} vs {n_l}")
-    assert rel < (2e-3 if gen == "2021" else 5e-4)
-    assert abs(loss - loss_l) < 0.05 * loss_l
+    assert rel < (1e-4 if gen == "2021" else 5e-4)
+    assert abs(loss - loss_l) < (3e-3 if gen == "2021" else 0.02) * loss_l
     assert abs(n - n_l) <= max(2, 0.1 * n_l)
     prev = lmp_coag.get(gen)
     if prev is not None:
