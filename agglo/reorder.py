@@ -30,8 +30,9 @@ from .contact import layout as L
 # per-particle arrays of agglo.engine.System (first axis = slot); the one list the permutation reads
 PARTICLE_FIELDS = ("x", "v", "w", "F", "T", "fb", "r", "invm", "invI", "mat", "alive", "wh", "wpp", "wg", "wn",
                    "wrel", "wslip", "xref", "ids")
-# per-pair arrays (first axis = listed pair) carried through a renumbering
-PAIR_FIELDS = ("ph", "pp", "pg", "pn", "prel", "pslip")
+# per-pair arrays (fields of System.pair_list, agglo.state.Pairs; first axis = listed pair) carried through a
+# renumbering
+PAIR_FIELDS = ("h", "p", "g", "n", "rel", "slip")
 # slots that change sign when a pair's i and j change roles
 H_FLIP = tuple(range(L.H_XT, L.H_XT + 3))
 G_FLIP = tuple(range(L.G_FTS, L.G_FTS + 3)) + tuple(range(L.G_FTD, L.G_FTD + 3)) + \
@@ -76,15 +77,14 @@ def permute(s, perm):
         pairs = new_slot[s.pairs]
         turn = pairs[:, 0] > pairs[:, 1]
         pairs[turn] = pairs[turn][:, ::-1]
-        rows = {k: getattr(s, k) for k in PAIR_FIELDS}
+        rows = {k: getattr(s.pair_list, k).copy() for k in PAIR_FIELDS}
         t = np.nonzero(turn)[0]
-        rows["pn"][t] *= -1.0
-        rows["ph"][np.ix_(t, H_FLIP)] *= -1.0
-        g = rows["pg"]
+        rows["n"][t] *= -1.0
+        rows["h"][np.ix_(t, H_FLIP)] *= -1.0
+        g = rows["g"]
         g[np.ix_(t, G_FLIP)] *= -1.0
         g[np.ix_(t, [L.G_ARM, L.G_ARM + 1])] = g[np.ix_(t, [L.G_ARM + 1, L.G_ARM])]
         order = np.argsort(pairs[:, 0] * s.N + pairs[:, 1], kind="stable")
-        s.pairs = np.ascontiguousarray(pairs[order])
-        for k, a in rows.items():
-            setattr(s, k, np.ascontiguousarray(a[order]))
-        s.pbond = s.ph[:, L.H_BOND] > 0
+        C = s.new_pairs(np.ascontiguousarray(pairs[order]))
+        s.pair_list = C._replace(bond=rows["h"][order][:, L.H_BOND] > 0,
+                                 **{k: np.ascontiguousarray(a[order]) for k, a in rows.items()})

@@ -22,6 +22,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 from coag import build, scene_file, cell_ordered  # noqa: E402
+from agglo.state import TRAV_BOUND, TRAV_REBUILD  # noqa: E402
 
 
 def drive(s, steps):
@@ -33,26 +34,22 @@ def drive(s, steps):
     done = 0
     t_all = time.perf_counter()
     while done < steps:
-        s.trav[1] = 0.0
-        vmax2 = k.kick_drift(s.x, s.v, s.w, s.F, s.T, s.invm, s.invI, s.alive, s.dt, s.lo, s.Lb, s.periodic, s.dbuf)
+        s.trav[TRAV_REBUILD] = 0.0
+        vmax2 = k.kick_drift(s.particles, s.field, s.dt, s.dbuf)
         first = True
         while done < steps:
             t0 = time.perf_counter()
-            s.trav[0] += math.sqrt(vmax2) * s.dt
-            if s.trav[0] > half:
-                s.trav[0] = math.sqrt(k.max_displacement2(s.x, s.xref, s.alive, s.Lb, s.periodic, s.dbuf))
-            last = done == steps - 1 or s.trav[0] > half
+            s.trav[TRAV_BOUND] += math.sqrt(vmax2) * s.dt
+            if s.trav[TRAV_BOUND] > half:
+                s.trav[TRAV_BOUND] = math.sqrt(k.max_displacement2(s.particles, s.field, s.dbuf))
+            last = done == steps - 1 or s.trav[TRAV_BOUND] > half
             pw = 1 if first else 2
             first = False
             t1 = time.perf_counter()
-            s.work[:-1] += k.pair_pass(s.x, s.v, s.w, s.F, s.T, s.invm, s.invI, h, s.r, s.mat, s.mp, s.pairs, s.ph,
-                                       s.pp, s.pg, s.pn, s.lo, s.Lb, s.periodic, s.dt, s.pf, s.pti, s.ptj, s.prel,
-                                       s.pslip, pw, s.ppart, s.pbond) * 0.25 * s.dt
+            s.work[:-1] += k.pair_pass(s.particles, s.pair_list, s.field, h, s.dt, pw) * 0.25 * s.dt
             t2 = time.perf_counter()
-            wp, vmax2 = k.particle_pass(s.x, s.v, s.w, s.r, s.invm, s.invI, s.mat, s.alive, s.mp, *s.csr, s.pf,
-                                        s.pti, s.ptj, s.wgeom, s.wmat, s.wh, s.wpp, s.wg, s.wn, s.wrel, s.wslip,
-                                        s.F, s.T, s.fb, s.gvec, s.fp, s.grid, s.gas, s.step, s.seed, s.dt, True,
-                                        not last, s.lo, s.Lb, s.periodic, pw, s.wpart, s.dbuf, s.pbond)
+            wp, vmax2 = k.particle_pass(s.particles, s.pair_list, s.wall_contacts, s.dbuf, s.field, s.step, s.dt,
+                                        True, not last, pw)
             t3 = time.perf_counter()
             s.work += wp * 0.25 * s.dt
             t["check"] += t1 - t0
@@ -61,9 +58,8 @@ def drive(s, steps):
             done += 1
             s.step += 1
             if last:
-                s.work[:-1] += k.pair_power(s.pairs, s.pg, s.pn, s.r, s.v, s.w, s.F, s.T, s.invm, s.invI, -h,
-                                            s.ppart) * 0.25 * s.dt
-                if s.trav[0] > half:
+                s.work[:-1] += k.pair_power(s.particles, s.pair_list, -h) * 0.25 * s.dt
+                if s.trav[TRAV_BOUND] > half:
                     t4 = time.perf_counter()
                     s.rebuild()
                     t["rebuild"] += time.perf_counter() - t4

@@ -40,7 +40,8 @@ def clone(s):
     for k, v in vars(s).items():
         if isinstance(v, np.ndarray):
             setattr(c, k, v.copy())
-    c.csr = tuple(a.copy() for a in s.csr)
+        elif hasattr(v, "_fields"):        # a named container of arrays (agglo.state)
+            setattr(c, k, v._replace(**{f: a.copy() for f, a in v._asdict().items() if isinstance(a, np.ndarray)}))
     c.threads = ThreadChooser()
     return c
 
