@@ -51,7 +51,7 @@ def drive(s, steps):
             wp, vmax2 = k.particle_pass(s.particles, s.pair_list, s.wall_contacts, s.dbuf, s.field, s.step, s.dt,
                                         True, not last, pw)
             t3 = time.perf_counter()
-            s.work += wp * 0.25 * s.dt
+            s.work[:] += wp * 0.25 * s.dt
             t["check"] += t1 - t0
             t["pair"] += t2 - t1
             t["particle"] += t3 - t2
