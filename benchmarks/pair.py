@@ -23,7 +23,7 @@ def scipy_head_on(v, pp, lm, alpha):
     state = {"a": lm["a_touch"]}
 
     def rhs(t, s):
-        a = contact_radius(s[0], pp.R, lm["c"], state["a"])
+        a = contact_radius(s[0], pp.R, lm["c"], lm["s_b"], state["a"])
         state["a"] = a
         f = force_of_a(a, pp.R, pp.E_eff, lm["K2"]) + alpha * math.sqrt(pp.m_eff * 4 / 3 * pp.E_eff * a) * s[1]
         return [s[1], -f / pp.m_eff]

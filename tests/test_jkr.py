@@ -38,7 +38,7 @@ def test_contact_radius_against_numpy_roots(ref_pair):
     rng = np.random.default_rng(1)
     for d in np.concatenate([[-0.999, -0.9, -0.4807, 0.0, 1e-9, 1.0, 10.0, 1e3, 1e5],
                              rng.uniform(-0.99, 50, 200)]):
-        a = contact_radius(d * dC, pp.R, lm["c"], 0.0)
+        a = contact_radius(d * dC, pp.R, lm["c"], lm["s_b"], 0.0)
         assert np.isfinite(a)
         assert a / a0 == pytest.approx(x_numpy(d), rel=1e-9, abs=1e-12)
         # round trip to round-off
@@ -48,10 +48,10 @@ def test_contact_radius_against_numpy_roots(ref_pair):
 def test_contact_radius_warm_start_and_beyond_break(ref_pair):
     pp, lm = ref_pair
     for guess in (0.0, 1e-12, lm["a0"], 1e-5):
-        a = contact_radius(0.3 * lm["delta_C"], pp.R, lm["c"], guess)
+        a = contact_radius(0.3 * lm["delta_C"], pp.R, lm["c"], lm["s_b"], guess)
         assert a / lm["a0"] == pytest.approx(x_numpy(0.3), rel=1e-12)
     # beyond the turning point the radius is clamped at the break radius, never NaN
-    a = contact_radius(-3.0 * lm["delta_C"], pp.R, lm["c"], 0.0)
+    a = contact_radius(-3.0 * lm["delta_C"], pp.R, lm["c"], lm["s_b"], 0.0)
     assert a / lm["a0"] == pytest.approx(REF_TABLE["x_break"], rel=1e-5)
 
 
@@ -70,13 +70,13 @@ def test_landmarks(ref_pair):
 def test_potential_is_the_integral_of_the_force(ref_pair):
     pp, lm = ref_pair
     FC, a0, dC = jkr_scales(pp.R, pp.E_eff, pp.gamma)
-    F = lambda d: force_of_a(contact_radius(d, pp.R, lm["c"], 0.0), pp.R, pp.E_eff, lm["K2"])
+    F = lambda d: force_of_a(contact_radius(d, pp.R, lm["c"], lm["s_b"], 0.0), pp.R, pp.E_eff, lm["K2"])
     # energy of a touch-break cycle, by quadrature of the force law
     W = -quad(F, -dC, 0.0, limit=200)[0]
     assert W / (FC * dC) == pytest.approx(REF_TABLE["W_cycle"], rel=1e-4)
     assert lm["U_break"] == pytest.approx(W, rel=1e-7)
     for d in (0.5 * dC, 3 * dC, 40 * dC):
-        U = potential_raw(contact_radius(d, pp.R, lm["c"], 0.0), pp.R, pp.E_eff, pp.gamma) - lm["U0"]
+        U = potential_raw(contact_radius(d, pp.R, lm["c"], lm["s_b"], 0.0), pp.R, pp.E_eff, pp.gamma) - lm["U0"]
         assert U == pytest.approx(quad(F, 0.0, d, limit=200)[0], rel=1e-7)
 
 
@@ -86,8 +86,8 @@ def test_hertz_limit():
     lm = landmarks(pp.R, pp.E_eff, 0.0)
     assert lm["delta_break"] == 0.0 and lm["U_break"] == 0.0
     for d in (1e-12, 1e-9, 1e-7):
-        a = contact_radius(d, pp.R, lm["c"], 0.0)
+        a = contact_radius(d, pp.R, lm["c"], lm["s_b"], 0.0)
         assert a == pytest.approx(math.sqrt(pp.R * d), rel=1e-14)
         assert force_of_a(a, pp.R, pp.E_eff, lm["K2"]) == pytest.approx(
             4 / 3 * pp.E_eff * math.sqrt(pp.R) * d ** 1.5, rel=1e-12)
-    assert contact_radius(-1e-9, pp.R, lm["c"], 0.0) == 0.0
+    assert contact_radius(-1e-9, pp.R, lm["c"], lm["s_b"], 0.0) == 0.0

@@ -73,3 +73,46 @@ def test_layout_is_a_partition_of_each_array():
     assert L.H_BOND == 0 and L.OWNERS["G_FCRIT"][0] == "normal"
     with pytest.raises(RuntimeError, match="frozen"):
         L.declare("late", params=("X",))
+
+
+def cross_module_names(path):
+    """(function, names) of each ``@hot`` function of a module that reads a name imported from another module
+    (the contact layout ``L``, another module's helper or constant); math, numpy and numba are not counted."""
+    import ast
+    tree = ast.parse(path.read_text())
+    imported = set()
+    for node in tree.body:
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            imported |= {(a.asname or a.name).split(".")[0] for a in node.names}
+    imported -= {"math", "np", "numba", "njit", "prange", "hot", "hot_layout"}
+    out = []
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef) and any(isinstance(d, ast.Name) and d.id == "hot"
+                                                     for d in node.decorator_list):
+            names = {n.id for n in ast.walk(node) if isinstance(n, ast.Name)} & imported
+            if names:
+                out.append((node.name, sorted(names)))
+    return out
+
+
+def test_helpers_that_read_the_layout_are_not_cached_on_their_own(tmp_path):
+    """numba checks a cached function only against its own file: a law reading slot indices of the layout
+    (assembled from every law's declarations) would load code compiled for an older layout when another law
+    added a slot. Such helpers are ``hot_layout`` (compiled inside each kernel, under the kernel's key)."""
+    files = sorted(_PKG.glob("*.py")) + sorted((_PKG / "contact").glob("*.py"))
+    offenders = [(f.name, fn, names) for f in files for fn, names in cross_module_names(f)]
+    assert offenders == []
+    planted = "from . import layout as L\nfrom ..jit import hot\n\n\n@hot\ndef f(p):\n    return p[L.P_R]\n"
+    probe = tmp_path / "probe.py"
+    probe.write_text(planted)
+    assert cross_module_names(probe) == [("f", ["L"])]          # the check sees a planted offender
+    probe.write_text(planted.replace("@hot\n", "@hot_layout\n"))
+    assert cross_module_names(probe) == []
+
+
+def test_the_template_compiles_the_layout_reading_parameter_fill_uncached():
+    """fill_params (agglo/contact/params.py) writes P_* slots; the kernels wrap it, so it must be wrapped
+    with hot_layout: a cached wrap would be checked against params.py alone."""
+    from agglo.contact import params
+    assert "L.P_" in (_PKG / "contact" / "params.py").read_text() and params.fill_params
+    assert "fill_params = hot_layout(" in (_PKG / "templates" / "many.py").read_text()

@@ -30,7 +30,7 @@ def test_undamped_closed_form(break_at):
     m = Material(E=3e9, gamma=0.05, e0=1.0)
     pp = pair_properties(1e-6, m, 3e-6, m)
     lm = landmarks(pp.R, pp.E_eff, pp.gamma, break_at)
-    F = lambda d: force_of_a(contact_radius(d, pp.R, lm["c"], 0.0), pp.R, pp.E_eff, lm["K2"])
+    F = lambda d: force_of_a(contact_radius(d, pp.R, lm["c"], lm["s_b"], 0.0), pp.R, pp.E_eff, lm["K2"])
     W = -quad(F, lm["delta_break"], 0.0, limit=200)[0]
     expect = math.sqrt(2 * W / pp.m_eff)
     r = critical_velocity(r1=1e-6, r2=3e-6, material=m, theta=0, rtol=1e-4, break_at=break_at)

@@ -16,7 +16,7 @@ Either way :func:`dry_restitution` reports the realized value. e0 = 1 means no d
 import functools
 import math
 
-from ..jit import hot
+from ..jit import hot, hot_layout
 
 from . import layout as L
 
@@ -93,7 +93,7 @@ def _integrate_dry(alpha_eff):
     return float(-sol.y_events[0][0][1])
 
 
-@hot
+@hot_layout
 def damping_viscous(p, a, vn, g):
     eta = p[L.P_ALPHA] * math.sqrt(p[L.P_MEFF] * 4.0 / 3.0 * p[L.P_EEFF] * a)
     g[L.G_ETA] = eta

@@ -32,12 +32,12 @@ and twisting laws.
 """
 import math
 
-from ..jit import hot
+from ..jit import hot, hot_layout
 
 from . import layout as L
 
 L.declare('normal', params=('R', 'EEFF', 'GAMMA', 'FC', 'A0', 'DC', 'C', 'K2', 'ABREAK', 'DBREAK', 'ATOUCH', 'U0',
-                          'UBREAK'),
+                          'UBREAK', 'SB'),
           history=('A', 'UOFF'),
           output=('A', 'FNE', 'FCRIT', 'UN'))
 
@@ -75,22 +75,29 @@ def delta_of_a(a, R, c):
 
 @hot
 def force_of_a(a, R, E, K2):
-    return 4.0 * E * a ** 3 / (3.0 * R) - K2 * a ** 1.5
+    return 4.0 * E * a ** 3 / (3.0 * R) - K2 * a * math.sqrt(a)     # a^1.5 as a sqrt(a): no pow call
 
 
 @hot
 def potential_raw(a, R, E, gamma):
     return (8.0 * E * a ** 5 / (15.0 * R * R)
-            - 8.0 / 3.0 * math.sqrt(math.pi * gamma * E) * a ** 3.5 / R
+            - 8.0 / 3.0 * math.sqrt(math.pi * gamma * E) * a ** 3 * math.sqrt(a) / R
             + 2.0 * math.pi * gamma * a * a)
 
 
 @hot
-def contact_radius(delta, R, c, a_guess):
-    """Largest real root a of delta = a^2/R - c sqrt(a); a_break-clamped below the turning point."""
+def turning_root(R, c):
+    """s_b = sqrt(a) at the turning point of delta(a) (delta = -delta_C): s_b^3 = c R/4. Stored once per
+    contact (P_SB), so the per-step solve has no cube root."""
+    return (c * R / 4.0) ** (1.0 / 3.0)
+
+
+@hot
+def contact_radius(delta, R, c, sb, a_guess):
+    """Largest real root a of delta = a^2/R - c sqrt(a); a_break-clamped below the turning point
+    (sb = :func:`turning_root`)."""
     if c == 0.0:                               # Hertz: closed form
         return math.sqrt(R * delta) if delta > 0.0 else 0.0
-    sb = (c * R / 4.0) ** (1.0 / 3.0)
     if delta <= sb ** 4 / R - c * sb:           # at or beyond the turning point
         return sb * sb
     s = math.sqrt(a_guess) if a_guess > 0.0 else 0.0
@@ -123,10 +130,10 @@ def landmarks(R, E, gamma, break_at="overlap"):
     p = np.zeros(L.NP)
     fill_params(p, R, 1.0, E, 1.0, gamma, 0.0, 1.0, 0.0, break_at == "overlap")
     return dict(c=p[L.P_C], K2=p[L.P_K2], F_C=p[L.P_FC], a0=p[L.P_A0], delta_C=p[L.P_DC], a_touch=p[L.P_ATOUCH],
-                a_break=p[L.P_ABREAK], delta_break=p[L.P_DBREAK], U0=p[L.P_U0], U_break=p[L.P_UBREAK])
+                a_break=p[L.P_ABREAK], delta_break=p[L.P_DBREAK], U0=p[L.P_U0], U_break=p[L.P_UBREAK], s_b=p[L.P_SB])
 
 
-@hot
+@hot_layout
 def normal_jkr(p, h, delta, g):
     """Normal slot: contact radius, elastic force (repulsive > 0), the critical normal force of the
     friction limits |F_ne + 2 F_C| (Marshall 2009: adhesion lets a contact carry friction at zero load) and
@@ -137,7 +144,7 @@ def normal_jkr(p, h, delta, g):
     work that force does there is stored, not lost."""
     R = p[L.P_R]
     E = p[L.P_EEFF]
-    a = contact_radius(delta, R, p[L.P_C], h[L.H_A])
+    a = contact_radius(delta, R, p[L.P_C], p[L.P_SB], h[L.H_A])
     g[L.G_A] = a
     f = force_of_a(a, R, E, p[L.P_K2])
     g[L.G_FNE] = f

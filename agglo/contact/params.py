@@ -3,7 +3,7 @@
 fill a contact's parameters when it forms (radii differ from pair to pair). One implementation."""
 import math
 
-from .jkr import jkr_scales, jkr_scales_nb, potential_raw
+from .jkr import jkr_scales, jkr_scales_nb, potential_raw, turning_root
 from . import layout as L
 
 
@@ -20,5 +20,6 @@ def fill_params(p, R, meff, E, G, gamma, mu, xi, alpha, break_at_overlap):
     p[L.P_FC], p[L.P_A0], p[L.P_DC], p[L.P_C], p[L.P_K2] = FC, a0, dC, c, K2
     p[L.P_ABREAK], p[L.P_DBREAK], p[L.P_ATOUCH] = a_break, a_break * a_break / R - c * math.sqrt(a_break), a_touch
     p[L.P_U0] = potential_raw(a_touch, R, E, gamma)
+    p[L.P_SB] = turning_root(R, c)
     p[L.P_UBREAK] = potential_raw(a_break, R, E, gamma) - p[L.P_U0]
     p[L.P_ALPHA], p[L.P_MU], p[L.P_XICRIT] = alpha, mu, xi

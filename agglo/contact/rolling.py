@@ -22,7 +22,7 @@ the dashpot's work included, is tallied as ``rolling``. With gamma = 0 (Hertz) k
 """
 import math
 
-from ..jit import hot
+from ..jit import hot, hot_layout
 
 from . import layout as L
 
@@ -32,11 +32,11 @@ L.declare('rolling', params=('R', 'K2', 'XICRIT'),
 from .sliding import keep_in_plane, spring_step_energy
 
 
-@hot
+@hot_layout
 def rolling_spring(p, h, a, n, wrel, wrel_drift, dt, g):
     R = p[L.P_R]
-    kap = p[L.P_K2] * a ** 1.5 / R               # k_R/R
-    kap_old = p[L.P_K2] * h[L.H_A] ** 1.5 / R
+    kap = p[L.P_K2] * a * math.sqrt(a) / R       # k_R/R (a^1.5 as a sqrt(a): no pow call)
+    kap_old = p[L.P_K2] * h[L.H_A] * math.sqrt(h[L.H_A]) / R
     keep_in_plane(h, L.H_XR, n)
     o0, o1, o2 = h[L.H_XR], h[L.H_XR + 1], h[L.H_XR + 2]
     # trial spring: advanced with v_L = R n x w of the drift

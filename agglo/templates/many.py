@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from agglo.jit import hot
+from agglo.jit import hot, hot_layout
 
 from BOUND_BY_GENERATOR import (BREAK_OVERLAP, DAMP_FACTOR, FINITE_RE, HAS_BODY, HAS_BROWNIAN, HAS_DRAG, HAS_GRAVITY,
                                 HAS_WALLS, flow, law)
@@ -31,7 +31,7 @@ from agglo.state import (GAS_MFP, GAS_MU, GAS_RHO, GAS_T, R_HYST, R_SPRING, S_RO
                          TRAV_BOUND, TRAV_REBUILD, W_BODY)
 from agglo.walls import CYLINDER, wall_contact, wall_gap
 
-fill_params = hot(_fill_py)
+fill_params = hot_layout(_fill_py)      # reads the layout: see agglo.jit
 effective_pair = hot(_eff_py)
 alpha_of_e = hot(_alpha_py)
 
