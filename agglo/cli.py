@@ -21,7 +21,7 @@ import math
 import os
 import sys
 
-from .cliargs import Parser, add_material_flags, add_subcommands, count, materials_from_args, onoff, \
+from .cliargs import Parser, add_material_flags, add_subcommands, materials_from_args, onoff, whole, \
     radius_or_wall, real, vec3
 from .errors import InputError
 
@@ -56,7 +56,7 @@ def _add_pair_args(p, single_speed=True):
     for slot in ("damping", "sliding", "rolling", "twisting"):
         c.add_argument(f"--{slot}", type=onoff, default=True, metavar="on|off", help=f"{slot} (default on)")
     c.add_argument("--dt", type=real, help="force a time step [s] (default: from the contact physics)")
-    c.add_argument("--steps-per-period", type=count, default=None,
+    c.add_argument("--steps-per-period", type=whole(4), default=None,    # agglo.pair.MIN_STEPS_PER_PERIOD (tested)
                    help="steps per fastest contact oscillation period when dt is automatic (default 100)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
@@ -312,10 +312,11 @@ def _fill_report(rr):
     rr.add_argument("which", choices=("accuracy", "stability", "surrogate"))
     rr.add_argument("--out", default="report_out")
     rr.add_argument("--quick", action="store_true", help="accuracy: a shorter ladder (for a quick look)")
-    rr.add_argument("--seeds", type=count, help="surrogate: seeds per scene and model (default 3; 2 .. 100)")
+    rr.add_argument("--seeds", type=whole(2, 100),
+                    help="surrogate: seeds per scene and model (default 3; 2 .. 100)")
     rr.add_argument("--scenes", help="surrogate: comma-separated scenes (default fibre,plate,coagulation)")
     for name, n in (("fibre", 30), ("plate", 20), ("coagulation", 60)):   # criteria.surrogate.DEFAULT_COUNT (tested)
-        rr.add_argument(f"--{name}-count", type=count,
+        rr.add_argument(f"--{name}-count", type=whole(2, 100000),
                         help=f"surrogate: particles of the {name} scene (default {n}; 2 .. 100000)")
     rr.set_defaults(func=cmd_report)
 

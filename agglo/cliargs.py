@@ -97,12 +97,22 @@ def radius_or_wall(s):
     return r
 
 
-def count(s):
-    """A whole number."""
-    try:
-        return int(s)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{s!r} is not a whole number") from None
+def whole(lo=None, hi=None):
+    """The argparse type of a whole-number flag in [lo, hi] (None: unbounded); both refusals name the range:
+    ``argument --n: 'x' is not a whole number in [1, inf)``."""
+    from .errors import allowed_range
+    rng = allowed_range(lo, hi, False, False)
+
+    def parse(s):
+        try:
+            v = int(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{s!r} is not a whole number in {rng}") from None
+        if (lo is not None and v < lo) or (hi is not None and v > hi):
+            raise argparse.ArgumentTypeError(f"{v} is outside the allowed range {rng}")
+        return v
+    parse.__name__ = "whole number"
+    return parse
 
 
 def add_material_flags(p, bodies=("particle", "particle2", "wall")):

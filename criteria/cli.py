@@ -5,18 +5,11 @@ from __future__ import annotations
 import json
 import math
 
-from agglo.cliargs import add_material_flags, add_subcommands, count, materials_from_args, radius_or_wall, real
+from agglo.cliargs import add_material_flags, add_subcommands, materials_from_args, radius_or_wall, real, whole
 from agglo.errors import InputError
 
 
-def _check_counts(**kw):
-    for name, (v, lo) in kw.items():
-        if v is not None and v < lo:
-            raise InputError(f"--{name.replace('_', '-')} = {v} must be at least {lo}")
-
-
 def cmd_sweep(a):
-    _check_counts(n=(a.n, 1), workers=(a.workers, 0))
     from . import sweep
     pts = sweep.sample(a.n, a.seed, kind=a.kind)
     rows = sweep.run(pts, a.results, scheduler=a.scheduler, workers=a.workers, progress=not a.json)
@@ -27,7 +20,6 @@ def cmd_sweep(a):
 
 
 def cmd_fit(a):
-    _check_counts(n_fit=(a.n_fit, 10), n_holdout=(a.n_holdout, 10), workers=(a.workers, 0))
     import os
     from .fit import run_fit
     out = a.out
@@ -107,14 +99,14 @@ def cmd_criterion_report(a):
 
 def _add_dask_args(p):
     p.add_argument("--scheduler", help="address of an existing Dask scheduler (default: a local cluster)")
-    p.add_argument("--workers", type=count, help="local-cluster worker processes (default: all cores; 0 = no Dask)")
+    p.add_argument("--workers", type=whole(0), help="local-cluster worker processes (default: all cores; 0 = no Dask)")
     p.add_argument("--json", action="store_true")
 
 
 def _fill_sweep(sw):
     sw.add_argument("--kind", choices=("vcn", "impact"), default="vcn")
-    sw.add_argument("--n", type=count, default=100, help="number of random points")
-    sw.add_argument("--seed", type=count, default=1)
+    sw.add_argument("--n", type=whole(1), default=100, help="number of random points")
+    sw.add_argument("--seed", type=whole(0), default=1)
     sw.add_argument("--results", default="sweeps/sweep.jsonl",
                     help="results file (JSON lines; re-runs skip done points)")
     _add_dask_args(sw)
@@ -123,9 +115,9 @@ def _fill_sweep(sw):
 
 def _fill_fit(f):
     f.add_argument("--sweeps", default="sweeps", help="folder for the sweep results (resumable)")
-    f.add_argument("--n-fit", type=count, default=400)
-    f.add_argument("--n-holdout", type=count, default=400)
-    f.add_argument("--seed", type=count, default=1)
+    f.add_argument("--n-fit", type=whole(10), default=400)
+    f.add_argument("--n-holdout", type=whole(10), default=400)
+    f.add_argument("--seed", type=whole(0), default=1)
     f.add_argument("--out", default="coefficients.json",
                    help="new coefficient file (default ./coefficients.json; an existing file is refused). To use "
                    "a refit, copy it over criteria/data/coefficients.json of the installed package")

@@ -59,7 +59,11 @@ E_RANGE = "[100000, 1e+13] Pa"
     (["critical", "--rtol", "nan"], "rtol = nan must be a finite number; the allowed range is [1e-09, 0.5]"),
     (["collide", "--dt", "-1"], "dt = -1.0 is outside the allowed range (0, "),
     (["collide", "--dt", "-1e-12"], "dt = -1e-12 is outside the allowed range (0, "),
-    (["sweep", "--n", "0"], "--n = 0 must be at least 1"), (["fit", "--n-fit", "2"], "--n-fit = 2 must be at least 10"),
+    (["sweep", "--n", "0"], "argument --n: 0 is outside the allowed range [1, inf)"),
+    (["sweep", "--n", "x"], "argument --n: 'x' is not a whole number in [1, inf)"),
+    (["sweep", "--seed", "-1"], "argument --seed: -1 is outside the allowed range [0, inf)"),
+    (["fit", "--n-fit", "2"], "argument --n-fit: 2 is outside the allowed range [10, inf)"),
+    (["collide", "--steps-per-period", "2.5"], "argument --steps-per-period: '2.5' is not a whole number in [4, inf)"),
     (["criterion", "--vn", "1", "--r2", "x"], "argument --r2: 'x' is not a number"),
     (["criterion", "--vn", "nan"], "vn = nan must be a finite number; the allowed range is [1e-06, 1000] m/s"),
     (["criterion", "--vn", "1", "--vt", "-1e-3"], "vt = -0.001 is outside the allowed range [0, 1000] m/s"),
@@ -231,3 +235,21 @@ def test_track_refuses_non_finite_times_and_diameters(tmp_path, capsys):
     assert main([*base, "--particles", str(tmp_path / "nan.npz"), "--time-end", "1"]) == 2
     assert "particle 1: diameter nan is outside the allowed range (0, inf) m" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_whole_number_flags_use_the_ranges_of_the_api():
+    """The parser's ranges of the whole-number flags are those the API enforces (agglo.pair, criteria.surrogate):
+    the first value inside is parsed, the last one outside is refused."""
+    import argparse
+    from agglo.cli import build_parser
+    from agglo.pair import MIN_STEPS_PER_PERIOD
+    from criteria.surrogate import COUNT_RANGE, SEED_RANGE
+    p = build_parser()
+    cases = [(["collide", "--steps-per-period"], MIN_STEPS_PER_PERIOD, None),
+             (["report", "surrogate", "--seeds"], SEED_RANGE[0], SEED_RANGE[1]),
+             (["report", "surrogate", "--fibre-count"], COUNT_RANGE[0], COUNT_RANGE[1])]
+    for args, lo, hi in cases:
+        p.parse_args(args + [str(lo)])
+        for bad in [lo - 1] + ([] if hi is None else [hi + 1]):
+            with pytest.raises(SystemExit):
+                p.parse_args(args + [str(bad)])

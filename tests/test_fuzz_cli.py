@@ -104,6 +104,8 @@ def check(argv, flag, outcome_key, value):
         assert names(lines[0], flag), (argv, err)
         if non_finite(value) and flag not in COUNTS:     # a NaN or inf is refused naming the range
             assert "must be a finite number; the allowed range is " in lines[0], (argv, err)
+        if flag in COUNTS:                               # a whole-number flag names its range too
+            assert "whole number in [" in lines[0] or "allowed range [" in lines[0], (argv, err)
         assert out == ""
     return code
 
@@ -142,6 +144,8 @@ def test_counts_and_others_refuse_bad_values(argv, value, tmp_path_factory):
              "fit": ["--sweeps", str(out), "--out", str(out / "c.json")]}.get(argv[0], [])
     code, stdout, err = call([argv[0], f"{argv[1]}={value}", *extra])
     assert code == 2 and len(err.strip().splitlines()) == 1 and names(err, argv[1].lstrip("-")), (argv, value, err)
+    if argv[1] != "--rtol":                           # the whole-number flags name their range
+        assert "whole number in [" in err or "allowed range [" in err, (argv, value, err)
     assert not any(out.iterdir())                     # nothing written
 
 

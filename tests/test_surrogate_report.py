@@ -103,11 +103,11 @@ def test_tiny_report_numbers_follow_from_its_runs(tmp_path):
 
 
 @pytest.mark.parametrize("args,needle", [
-    (["--seeds", "1"], "--seeds 1 must be in [2, 100]"),
-    (["--seeds", "x"], "is not a whole number"),
+    (["--seeds", "1"], "argument --seeds: 1 is outside the allowed range [2, 100]"),
+    (["--seeds", "x"], "'x' is not a whole number in [2, 100]"),
     (["--scenes", "fibre,moon"], "'moon' is not a scene"),
-    (["--fibre-count", "1"], "--fibre-count 1 must be in [2, 100000]"),
-    (["--coagulation-count", "-5"], "--coagulation-count -5 must be in"),
+    (["--fibre-count", "1"], "argument --fibre-count: 1 is outside the allowed range [2, 100000]"),
+    (["--coagulation-count", "-5"], "argument --coagulation-count: -5 is outside the allowed range"),
     (["--quick"], "--quick is an option of agglo report accuracy"),
 ])
 def test_bad_options_one_line_exit_2_nothing_written(tmp_path, args, needle):
