@@ -8,7 +8,17 @@ rank count. Two LAMMPS generations are targeted (the installed ``lmp`` is detect
 - ``2025``: LAMMPS 22 Jul 2025 (the ``lammps`` package on PyPI; any release from 2023 on), which refuses
   ``damping tsuji`` and ``coeff_restitution`` with a cohesive normal model (JKR).
 
-Contact model, per material (atom type = material + 1)::
+Atom types: one per (material, size class) (:func:`size_classes`): a material's radii, initial particles
+and every source particle's drawn size, binned log-spaced so a class spans r_max/r_min <= CLASS_RATIO = 1.08
+(at most MAX_CLASSES = 24 per material, wider bins beyond, and MAX_TYPES = 30 in all; a material with
+at most that many distinct radii: one type each);
+the class radius r_c is its members' geometric mean. ``agglo_export.json`` carries ``type_material`` and
+``type_radius`` (type t at [t - 1]); ``agglo import lammps`` maps types back to materials with it. LAMMPS
+takes one coefficient set per type pair, so this is how per-contact sizes reach its constants: with one type
+for a log-normal material, every pair was matched at the mean radius, and the 2025 damper
+(eta ~ m* a against agglo's sqrt(m* a)) damped a sphere of radius r by (r/r_mean)^(11/6) of agglo's on a wall.
+
+Contact model, per type pair ``pair_coeff i j`` (constants at the two class radii)::
 
     jkr E X nu gamma  damping D  tangential mindlin NULL 1.0 mu  rolling sds k_R gamma_R xi/R*
     twisting marshall
@@ -20,7 +30,7 @@ Damping (agglo: ``eta_N = alpha(e0) sqrt(m k_N)``, ``k_N = 4/3 E* a``, Tsuji et 
 - 2025: ``damping viscoelastic`` (eta = X m* a, the closest form LAMMPS allows with JKR) with
   ``X = alpha_eff sqrt(4/3 E* / (m* a_ref))``, so both laws give the same eta at
   ``a_ref = max(a0, 0.7 a_H(V))``: a0 the JKR zero-load radius, a_H the Hertz maximum contact radius at the
-  scene's impact speed V (:func:`impact_speed`), both for an equal pair of the material's mean radius; the
+  scene's impact speed V (:func:`impact_speed`), both for the type pair's class radii; the
   0.7 is fitted on the reference pair (head-on e_n equal at 0.5-2 m/s for a_ref/a_H = 0.67-0.77).
   Walls, and sphere pairs in a scene with walls, are matched at a0 (V = 0): a deposit is decided by the
   slow (re-)impacts near the sticking speed; fast impacts are then damped more than in agglo (e_n 0.04
@@ -28,7 +38,7 @@ Damping (agglo: ``eta_N = alpha(e0) sqrt(m k_N)``, ``k_N = 4/3 E* a``, Tsuji et 
   pair rebounded at 0.3 m/s with e_n 0.42 against agglo's 0.32; the fibre scene's capture did not depend on
   it: 47 and 46 of 120 in LAMMPS (with the old source-seed lattice), 69 in agglo; after the fix 72
   against 80, docs/reports/lammps_fibre.txt).
-  Elsewhere eta_LAMMPS/eta_agglo = sqrt(a/a_ref * m*_ref/m*): measured head-on e_n of the reference pair,
+  Elsewhere eta_LAMMPS/eta_agglo = sqrt(m* a/(m*_ref a_ref)): measured head-on e_n of the reference pair,
   each at its own V, within 0.024 of agglo's (tests/test_lammps.py prints the table); a scene with a wide
   spread of impact speeds is damped too much above V and too little below.
 - damping "none": ``jkr E 0 nu gamma damping viscoelastic`` (eta = 0) in both generations (2021 refuses
@@ -37,14 +47,18 @@ Damping (agglo: ``eta_N = alpha(e0) sqrt(m k_N)``, ``k_N = 4/3 E* a``, Tsuji et 
 - walls: ``fix wall/gran`` (planes along x, y, z) or ``fix wall/gran/region`` (tilted planes, cylinders; in
   2025 it loses JKR's hysteresis, see :func:`wall_lines`: exported with a WARNING first among the differences,
   not refused, since the deck runs and everything else in it holds; the fibre's sticking speed is then
-  0.185-0.20 m/s against agglo's 0.25-0.30) with the wall material's coefficients. LAMMPS 2021's JKR wall returns NaN
+  0.185-0.20 m/s against agglo's 0.25-0.30), one fix per wall and type (group ``t{type}``, which source
+  particles join when typed; the one fix ``wall{k}`` on ``all`` when there is one type), each with the
+  type's material against the wall's, matched at the class radius. LAMMPS 2021's JKR wall returns NaN
   at the first touch (one sphere at 1 m/s on a plane), so adhesive walls are refused for 2021.
 The tangential and rolling dampers of LAMMPS are x_gamma times the normal one, as agglo's eta_T = eta_N.
 
 Other differences, stated in the deck and in the report (DESIGN.md section 10): break point (LAMMPS breaks
 at the force minimum, delta = -0.4807 delta_C; agglo's default is -delta_C), rolling stiffness (one
-constant per type), torque arm (R_i - delta/2 in LAMMPS; agglo's on the
-contact plane, the same for equal spheres), mixing of unlike materials.
+constant per type pair at a0; agglo's k_R = 4 F_C (a/a0)^1.5), sizes within a class (constants at r_c, not
+at r: the 2025 damper's eta within about 7 % of agglo's at a0 on a wall, :func:`size_classes`), torque arm
+(R_i - delta/2 in LAMMPS; agglo's on the contact plane, the same for equal spheres), mixing of unlike
+materials.
 
 Scene physics in LAMMPS commands (no Python in the loop):
 - gravity: ``fix gravity``;
@@ -150,6 +164,34 @@ def _rolling_constants(pair):
     return 4.0 * FC / R, alpha_of_e(e0) * math.sqrt(meff * kN), xi / R
 
 
+CLASS_RATIO = 1.08   # widest r_max/r_min within one size class (atom type)
+MAX_CLASSES = 24     # size classes per material (bins wider than CLASS_RATIO beyond)
+MAX_TYPES = 30       # LAMMPS allows 32 groups: "all", "new" and one per type for the per-type wall fixes
+
+
+def size_classes(radii, max_classes):
+    """Size classes of one material's radii: (class radii, class index of each radius). At most
+    ``max_classes`` distinct radii: each its own class (exact). Otherwise log-spaced bins between the smallest
+    and largest radius, as many as keep r_max/r_min of a bin at or below CLASS_RATIO (at most
+    ``max_classes``: then each spans (r_max/r_min)^(1/max_classes) of the whole), empty bins dropped; a class's radius is the geometric mean of its members. A member of
+    radius r then gets the constants of the class radius r_c, r/r_c within a factor CLASS_RATIO (about 1.04
+    for a member at a full bin's edge when r_c is near its middle): the 2025 damper's eta_LAMMPS/eta_agglo =
+    sqrt(m* a/(m*_c a_c)) = (r/r_c)^(11/6) for a wall contact at a0 (m* = m ~ r^3, a0 ~ r^(2/3)), about 7 %
+    there (the rolling damper, agglo's eta_N at a0, alike; LAMMPS's rolling stiffness column 4 F_C/R* =
+    12 pi gamma has no size in it; the rolling limit xi_crit/R* scales as r_c/r)."""
+    radii = np.asarray(radii, float)
+    u = np.unique(radii)
+    if len(u) <= max_classes:
+        return u, np.searchsorted(u, radii)
+    lo, hi = math.log(u[0]), math.log(u[-1])
+    n = min(max_classes, int(math.ceil((hi - lo) / math.log(CLASS_RATIO) - 1e-9)))
+    b = np.minimum(((np.log(radii) - lo) / (hi - lo) * n).astype(int), n - 1)
+    used = np.unique(b)
+    idx = np.searchsorted(used, b)
+    rc = np.array([math.exp(np.log(radii[idx == k]).mean()) for k in range(len(used))])
+    return rc, idx
+
+
 A_FRACTION = 0.7   # a_ref = max(a0, A_FRACTION a_H(V)); fitted on the REF pair at 0.2-2 m/s (e_n within 0.02)
 
 
@@ -215,9 +257,10 @@ def _model(m, scene, pair, gen, V):
     return f"jkr {m.E:.17g} {x:.17g} {m.nu:.17g} {m.gamma:.17g} {damp} {tang} {roll} {twist}"
 
 
-def wall_lines(k, w, model):
-    """A wall row (agglo.walls layout: kind, point, normal/axis, radius) as LAMMPS commands with the wall's
-    contact ``model``. A plane along x, y or z is ``fix wall/gran ... {x,y,z}plane`` (particles on the normal's
+def wall_lines(k, w, models):
+    """A wall row (agglo.walls layout: kind, point, normal/axis, radius) as LAMMPS commands, one fix per
+    (group, contact model) of ``models`` (one per atom type, each with its own constants; a single entry is
+    written as the one fix ``wall{k}``, else ``wall{k}_{group}``). A plane along x, y or z is ``fix wall/gran ... {x,y,z}plane`` (particles on the normal's
     side): LAMMPS 2025's ``fix wall/gran/region`` loses JKR's hysteresis (it lets go of the sphere where the
     surfaces part, not at the pull-off distance: with damping off a 1 um sphere leaves the plate's steel
     at 0.3 m/s with e_n 1.000, against 0.959 from fix wall/gran and from agglo at the same break point;
@@ -228,9 +271,11 @@ def wall_lines(k, w, model):
     kind, p, n, R = int(w[0]), w[1:4], w[4:7], w[7]
     ax = int(np.argmax(np.abs(n)))
     along = abs(abs(n[ax]) - 1) <= 1e-12
+    fid = (lambda g: f"wall{k}") if len(models) == 1 else (lambda g: f"wall{k}_{g}")
     if kind == 0 and along:
         lo, hi = (f"{p[ax]:.17g}", "NULL") if n[ax] > 0 else ("NULL", f"{p[ax]:.17g}")
-        return [f"fix             wall{k} all wall/gran granular {model} {'xyz'[ax]}plane {lo} {hi}"], False
+        return [f"fix             {fid(g)} {g} wall/gran granular {m} {'xyz'[ax]}plane {lo} {hi}"
+                for g, m in models], False
     if kind == 0:
         reg = f"region wall{k} plane {p[0]:.17g} {p[1]:.17g} {p[2]:.17g} {n[0]:.17g} {n[1]:.17g} {n[2]:.17g}"
     else:
@@ -238,7 +283,8 @@ def wall_lines(k, w, model):
             raise InputError(f"walls: cylinder axis {n.tolist()} is not along x, y or z; LAMMPS regions need that")
         c = [p[i] for i in range(3) if i != ax]
         reg = f"region wall{k} cylinder {'xyz'[ax]} {c[0]:.17g} {c[1]:.17g} {R:.17g} INF INF side out"
-    return [reg, f"fix             wall{k} all wall/gran/region granular {model} region wall{k}"], True
+    return [reg] + [f"fix             {fid(g)} {g} wall/gran/region granular {m} region wall{k}"
+                    for g, m in models], True
 
 
 def flow_expressions(flow, fp):
@@ -353,13 +399,28 @@ def export(scene, out, version=None):
     if scene.flow is not None:
         flow_expressions(scene.flow, scene.flow_params)          # refuses a grid before anything is written
     ins = _insertions(scene, dt, steps)
-    src_r = np.array([d[2] for lst in ins.values() for d in lst])
-    all_r = np.concatenate([r, src_r])
-    nt = len(scene.materials)
-    rbars = []
-    for t in range(nt):
-        own = np.concatenate([r[typ == t + 1], [d[2] for lst in ins.values() for d in lst if d[3] == t]])
-        rbars.append(float(own.mean()) if len(own) else float(all_r.mean()))
+    if not parts and not ins:
+        raise InputError(f"scene {scene.name}: nothing to export (no particles, and no source particle enters "
+                         f"within {steps} steps)")
+    src = [d for st in sorted(ins) for d in ins[st]]
+    all_r = np.concatenate([r, [d[2] for d in src]])
+    # atom types: one per (material, size class) of the particles' radii, initial and source ones
+    all_mat = np.concatenate([typ - 1, [d[3] for d in src]]).astype(int)
+    present = sorted(set(all_mat.tolist()))
+    per_material = max(1, min(MAX_CLASSES, MAX_TYPES // len(present)))
+    all_type = np.zeros(len(all_r), int)
+    types = []                                   # types[t - 1] = (material index, class radius)
+    for m in present:
+        sel = all_mat == m
+        rc, idx = size_classes(all_r[sel], per_material)
+        all_type[sel] = len(types) + 1 + idx
+        types += [(m, float(x)) for x in rc]
+    T = len(types)
+    if len(scene.walls) and T > MAX_TYPES:
+        raise InputError(f"materials: {len(present)} particle materials need {T} atom types with a wall fix "
+                         f"each, more than LAMMPS's 32 groups allow (at most {MAX_TYPES} particle materials)")
+    typ = all_type[:len(r)]
+    src_type = {(d[4], d[5]): int(t) for d, t in zip(src, all_type[len(r):])}
     if version == "2021" and any(scene.materials[k].gamma > 0 for k in scene.wall_mats):
         raise InputError("walls with adhesion (gamma > 0) on LAMMPS 2021: its fix wall/gran jkr returns NaN at "
                          "the first touch (one sphere at 1 m/s on a plane; tests/test_lammps.py); export for "
@@ -371,24 +432,24 @@ def export(scene, out, version=None):
     U = impact_speed(scene)
     V = 0.0 if len(scene.walls) else 2 * U
     mats = scene.materials
-    models = {(i, j): _model(mats[i] if i == j else pair_material(mats[i], mats[j]), scene,
-                             pair_values(mats[i], rbars[i], mats[j], rbars[j]), version, V)
-              for i in range(nt) for j in range(i, nt)}
-    # the particles' most common material meets the walls
-    counts = np.bincount(np.concatenate([typ - 1, [d[3] for lst in ins.values() for d in lst]]).astype(int),
-                         minlength=nt)
-    pmat = mats[int(np.argmax(counts))]
-    rmean = float(all_r.mean())
-    wall_models = [_model(pair_material(pmat, mats[scene.wall_mats[k]]), scene,
-                          pair_values(pmat, rmean, mats[scene.wall_mats[k]], math.inf), version, 0.0)
+
+    def model(mi, ri, mj, rj, V):          # constants of a sphere of (mi, ri) with one of (mj, rj; inf: a wall)
+        return _model(mats[mi] if mi == mj else pair_material(mats[mi], mats[mj]), scene,
+                      pair_values(mats[mi], ri, mats[mj], rj), version, V)
+    models = {(i, j): model(*types[i], *types[j], V) for i in range(T) for j in range(i, T)}
+    # one fix per wall and type (group t{type}; the group "all" when there is one type)
+    groups = ["all"] if T == 1 else [f"t{t + 1}" for t in range(T)]
+    wall_models = [[(g, model(m, rc, scene.wall_mats[k], math.inf, 0.0)) for g, (m, rc) in zip(groups, types)]
                    for k in range(len(scene.walls))]
 
     lost, differ = [], []
     if version == "2025" and scene.sel["damping"] != "none":
         differ.append("damping (LAMMPS 2025 refuses tsuji with JKR): viscoelastic eta = X m* a with X chosen so "
-                      "eta equals agglo's alpha sqrt(m* 4/3 E* a) at a = a_ref = max(a0, 0.7 a_Hertz(V)) of the "
-                      f"material's mean-radius pair, impact speed V = {V:.3g} m/s (walls, and pairs in a scene with walls: V = 0, a_ref = a0, the sticking regime that decides a deposit); eta_LAMMPS/eta_agglo = "
-                      "sqrt(a/a_ref * m*_ref/m*) elsewhere (head-on e_n within 0.03 at V on the reference pair; too much damping above V, too little below)")
+                      "eta equals agglo's alpha sqrt(m* 4/3 E* a) at a = a_ref = max(a0, 0.7 a_Hertz(V)) of each "
+                      f"type pair's class radii (and each type's against a wall), impact speed V = {V:.3g} m/s "
+                      "(walls, and pairs in a scene with walls: V = 0, a_ref = a0, the sticking regime that decides "
+                      "a deposit); eta_LAMMPS/eta_agglo = sqrt(m* a/(m*_ref a_ref)) elsewhere (head-on e_n within "
+                      "0.03 at V on the reference pair; too much damping above V, too little below)")
     if version == "2021" and scene.damping_mass == "particle" and scene.sel["damping"] != "none":
         differ.append("damping mass \"particle\": written as tsuji with e' where alpha(e') = sqrt(2) alpha(e0) "
                       "(the same eta)")
@@ -398,20 +459,25 @@ def export(scene, out, version=None):
         differ.append("break point: LAMMPS breaks at the force minimum (delta = -0.4807 delta_C); this scene "
                       "breaks at -delta_C, so LAMMPS's spheres let go sooner and stick less (head-on V_CN of 1 um "
                       "on steel: 0.246 m/s against 0.298; set [models] break_at = \"pulloff_force\" to match)")
+    if T > len(present):
+        differ.append(f"sizes: {T} atom types for {len(present)} particle material(s), one per size class (log-spaced, "
+                      f"r_max/r_min <= {CLASS_RATIO} in a class); each type pair's damping and rolling constants, and "
+                      "each type's wall constants, are agglo's at the class radii (geometric mean of the members): "
+                      "a sphere of radius r in a class of radius r_c gets them at r_c")
     if scene.sel["rolling"] != "none":
-        differ.append("rolling stiffness: LAMMPS takes one constant per type, written at a = a0 for the "
-                      "material's mean radius; agglo uses k_R = 4 F_C (a/a0)^1.5 per contact")
+        differ.append("rolling stiffness: LAMMPS takes one constant per type pair, written at a = a0 of the type "
+                      "pair's (class) radii; agglo uses k_R = 4 F_C (a/a0)^1.5 per contact")
     differ.append("torque arm: LAMMPS R_i - delta/2, agglo the distance to the contact plane (the same for "
                   "equal spheres)")
-    if nt > 1:
+    if len(present) > 1:
         differ.append("unlike materials: explicit pair_coeff i j with agglo's E*, gamma, e0, mu, xi_crit (G* from "
-                      "LAMMPS's rule); damping and rolling constants for the two materials' mean radii")
+                      "LAMMPS's rule); damping and rolling constants at the two types' class radii")
     if len(scene.walls):
-        differ.append("walls: LAMMPS applies one coefficient set to both bodies; it is written so E*, gamma, e0, "
-                      "mu and xi_crit equal agglo's particle-wall pair for the particles' most common material "
-                      "(G* follows LAMMPS's rule; other materials meet the wall with these values)")
+        differ.append("walls: LAMMPS applies one coefficient set to both bodies; one fix per wall and atom type, "
+                      "written so E*, gamma, e0, mu and xi_crit equal agglo's particle-wall pair for the type's "
+                      "material (G* follows LAMMPS's rule)")
     region_walls = [k for k, w in enumerate(np.asarray(scene.walls, float).reshape(-1, 8))
-                    if wall_lines(k, w, "")[1] and scene.materials[scene.wall_mats[k]].gamma > 0]
+                    if wall_lines(k, w, [("all", "")])[1] and scene.materials[scene.wall_mats[k]].gamma > 0]
     if version == "2025" and region_walls:
         differ.insert(0, f"WARNING: wall(s) {region_walls} (tilted plane or cylinder) need fix wall/gran/region, which "
                       "in LAMMPS 2025 loses JKR's hysteresis (it searches contacts within r + pulloff_distance(r, 0) "
@@ -437,13 +503,10 @@ def export(scene, out, version=None):
     if scene.stop_settled or scene.stop_injected:
         lost.append("stop.settled / stop.injected (needs the contact graph; the deck runs the full step "
                     f"count, {steps} steps)")
-    if not parts and not ins:
-        raise InputError(f"scene {scene.name}: nothing to export (no particles, and no source particle enters "
-                         f"within {steps} steps)")
 
     from agglo.io import folder_lock, write_json, write_text
     lo, hi = np.asarray(scene.lo, float), np.asarray(scene.hi, float)
-    data = [f"agglo scene {scene.name}", "", f"{len(r)} atoms", f"{nt + 1} atom types", ""]
+    data = [f"agglo scene {scene.name}", "", f"{len(r)} atoms", f"{T + 1} atom types", ""]
     data += [f"{lo[k]:.17g} {hi[k]:.17g} {a}lo {a}hi" for k, a in enumerate("xyz")]
     if len(r):
         data += ["", "Atoms # sphere", ""]
@@ -467,12 +530,20 @@ def export(scene, out, version=None):
                                       "   # m: the box follows the atoms (outflow = false)" if "m" in bnd else ""),
           "# ghost atoms carry velocities: the normal, tangential and rolling dampers need them",
           "comm_modify     vel yes",
-          "read_data       scene.data", "",
+          "read_data       scene.data", ""]
+    names = {k: n for n, k in scene.mat_index.items()}
+    c += [f"# atom types: (material, size class radius): " + ", ".join(
+        f"{t + 1} = ({names[m]}, {rc:.4g} m)" for t, (m, rc) in enumerate(types)) + f"; {T + 1}: a new source particle"]
+    if len(scene.walls) and T > 1:
+        c += ["# one group per type for the per-type wall fixes (source particles join theirs when typed)"]
+        c += [f"group           {g} type {t + 1}" for t, g in enumerate(groups)]
+    c += ["",
           "pair_style      granular"]
     for (i, j), mdl in models.items():
-        c.append(f"pair_coeff      {i + 1} {j + 1} {mdl}" + ("   # agglo's mixing (pair_material)" if i != j else ""))
-    # type nt + 1: a source particle for one command (it takes its material's type before the next step)
-    c += [f"pair_coeff      {i + 1} {nt + 1} {models[0, 0]}" for i in range(nt + 1)]
+        c.append(f"pair_coeff      {i + 1} {j + 1} {mdl}" +
+                 ("   # agglo's mixing (pair_material)" if types[i][0] != types[j][0] else ""))
+    # type T + 1: a source particle for one command (it takes its class's type before the next step)
+    c += [f"pair_coeff      {i + 1} {T + 1} {models[0, 0]}" for i in range(T + 1)]
     c += ["",
           "# Neighbours (MPI-safe for bonded JKR pairs): LAMMPS lists a pair while its gap < SKIN and rebuilds",
           "# as soon as any atom moved SKIN/2 (every 1 delay 0 check yes). A pair bonded at a rebuild has a gap",
@@ -497,7 +568,7 @@ def export(scene, out, version=None):
           f"thermo          {every}",
           f"dump            frames all custom {every} {DUMP} {DUMP_COLUMNS}",
           "dump_modify     frames sort id format float %.17g", ""]
-    c += _run_lines(scene, ins, steps, every, nt, version)
+    c += _run_lines(scene, ins, steps, src_type, T, groups if len(scene.walls) and T > 1 else None, version)
     c += ["", "# the final state as the dump's last frame (the step count need not be a multiple of the interval)",
           "undump          frames",
           f"write_dump      all custom {DUMP} {DUMP_COLUMNS} modify append yes sort id format float %.17g",
@@ -508,7 +579,8 @@ def export(scene, out, version=None):
                 lo=lo.tolist(), hi=hi.tolist(), periodic=[bool(p) for p in scene.periodic],
                 walls=np.asarray(scene.walls, float).reshape(-1, 8).tolist(), mat_rho=[m.rho for m in scene.materials],
                 injected=int(len(r) + sum(len(lst) for lst in ins.values())), has_sources=bool(scene.sources),
-                initial=int(len(r)), insert_steps=sorted(st for st, lst in ins.items() for _ in lst),
+                initial=int(len(r)), type_material=[m for m, _ in types], type_radius=[rc for _, rc in types],
+                insert_steps=sorted(st for st, lst in ins.items() for _ in lst),
                 differences=differ, not_exported=lost)
     check_own_files(out)                     # before the lock file too: a refusal leaves the folder as it was
     with folder_lock(out):                   # everything above refuses before a file is written
@@ -516,7 +588,7 @@ def export(scene, out, version=None):
         write_text(os.path.join(out, "scene.data"), "\n".join(data) + "\n")
         write_text(os.path.join(out, "in.agglo"), "\n".join(c) + "\n")
         write_json(os.path.join(out, META), meta)
-    rep = [f"wrote {os.path.join(out, 'scene.data')} ({len(r)} atoms, {nt} type(s)), "
+    rep = [f"wrote {os.path.join(out, 'scene.data')} ({len(r)} atoms, {T} type(s)), "
            f"{os.path.join(out, 'in.agglo')} ({steps} steps of {dt:.3g} s; {meta['injected'] - len(r)} source "
            f"particle(s)) for {GENERATIONS[version]} ({how})",
            "differences from agglo's model:"] + [f"  - {d}" for d in differ]
@@ -558,9 +630,10 @@ def _break_gap(scene, rmax):
     return jkr_scales(rmax / 2, E, g)[2]
 
 
-def _run_lines(scene, ins, steps, every, nt, version="2025"):
+def _run_lines(scene, ins, steps, src_type, T, groups=None, version="2025"):
     """The run: one ``run`` when nothing is inserted, else runs between the insertion steps; each source
-    particle placed by ``create_atoms random`` in its source's region (no centre within r + r_max; 2025).
+    particle placed by ``create_atoms random`` in its source's region (no centre within r + r_max; 2025) as
+    type T + 1, then given its type ``src_type[(s, k)]`` (and added to that type's group of ``groups``).
     LAMMPS 2021's create_atoms has no overlap check: there agglo's first draw is placed and dropped at once
     (``delete_atoms overlap``) if a centre lies within r + r_max (stated)."""
     rmax = max([d[2] for lst in ins.values() for d in lst] +
@@ -584,15 +657,18 @@ def _run_lines(scene, ins, steps, every, nt, version="2025"):
             else:
                 vel = f"{u[0]:.17g} {u[1]:.17g} {u[2]:.17g}"
             if version == "2021":
-                c += [f"create_atoms    {nt + 1} single {x[0]:.17g} {x[1]:.17g} {x[2]:.17g} units box",
-                      f"group           new type {nt + 1}", f"set             group new diameter {2 * r:.17g}",
+                c += [f"create_atoms    {T + 1} single {x[0]:.17g} {x[1]:.17g} {x[2]:.17g} units box",
+                      f"group           new type {T + 1}", f"set             group new diameter {2 * r:.17g}",
                       f"delete_atoms    overlap {r + rmax:.17g} new all compress no"]
             else:
-                c += [f"create_atoms    {nt + 1} random 1 {seed} src{s} overlap {r + rmax:.17g} maxtry 50 units box",
-                      f"group           new type {nt + 1}", f"set             group new diameter {2 * r:.17g}"]
+                c += [f"create_atoms    {T + 1} random 1 {seed} src{s} overlap {r + rmax:.17g} maxtry 50 units box",
+                      f"group           new type {T + 1}", f"set             group new diameter {2 * r:.17g}"]
             c += [f"set             group new density {scene.materials[mat].rho:.17g}",
                   f"velocity        new set {vel} units box",
-                  f"set             group new type {mat + 1}", "group           new clear"]
+                  f"set             group new type {src_type[s, k]}"]
+            if groups:
+                c.append(f"group           {groups[src_type[s, k] - 1]} type {src_type[s, k]}")
+            c.append("group           new clear")
     if steps > done:
         c.append(f"run             {steps - done}")
     return c

@@ -1,10 +1,11 @@
 """A LAMMPS run of an exported scene back into agglo's outputs: ``agglo import lammps DIR --out RUN_DIR``.
 
 Reads ``DIR/dump.agglo`` (the deck's custom dump: id type radius mass x v omega, every output interval)
-and ``DIR/agglo_export.json`` (walls, domain, time step, what was exported), and writes what an agglo run
-writes -- ``frame_NNNNN.vtu`` + ``frames.pvd``, ``timeseries.h5``, ``summary.json``, ``deposit.png`` --
-with the same writers (agglo.output) and statistics (agglo.analysis.analyse), so ``agglo export openfoam
-RUN_DIR`` works on it too.
+and ``DIR/agglo_export.json`` (walls, domain, time step, the atom type -> material map, what was exported;
+an atom's material is ``type_material[type - 1]``: the deck has one type per material and size class),
+and writes what an agglo run writes -- ``frame_NNNNN.vtu`` + ``frames.pvd``, ``timeseries.h5``,
+``summary.json``, ``deposit.png`` -- with the same writers (agglo.output) and statistics
+(agglo.analysis.analyse), so ``agglo export openfoam RUN_DIR`` works on it too.
 
 The dump holds no contact history, so contacts are geometric: a particle pair (or particle and wall) is
 bonded when the surfaces overlap (gap < 0), the convention of the deck's NCONTACTS_OVERLAP. A JKR neck
@@ -92,7 +93,14 @@ def _state(d, meta):
                            lo=lo, hi=hi, Lb=hi - lo, periodic=np.asarray(per, bool),
                            count=n, wgeom=walls, x=x, r=r, v=np.column_stack([d["vx"], d["vy"], d["vz"]]),
                            w=np.column_stack([d["omegax"], d["omegay"], d["omegaz"]]),
-                           mat=d["type"].astype(np.int64) - 1, id=d["id"].astype(np.int64) - 1)
+                           mat=type_materials(meta)[d["type"].astype(np.int64) - 1], id=d["id"].astype(np.int64) - 1)
+
+
+def type_materials(meta):
+    """The material index of each LAMMPS atom type (type t at [t - 1]): agglo_export.json's type_material (one
+    type per material and size class); a folder exported before size classes had type = material + 1."""
+    tm = meta.get("type_material")
+    return np.asarray(tm if tm is not None else range(len(meta["mat_rho"])), np.int64)
 
 
 def import_run(src, out):

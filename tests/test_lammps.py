@@ -595,3 +595,137 @@ def test_sources_never_place_spheres_into_each_other(gen, tmp_path):
         x = np.column_stack([fr["x"], fr["y"], fr["z"]])
         dist = np.linalg.norm(x[:, None] - x[None], axis=2) + np.eye(len(x))
         assert dist.min() >= 1.99e-6
+
+
+# ---------------------------------------------------------------------- size classes (one atom type per class)
+def _deck_numbers(line):
+    """The numbers after 'jkr' in a deck line: E, X, nu, gamma, and the rolling sds k_R, gamma_R, xi/R*."""
+    m = re.search(r"jkr (\S+) (\S+) (\S+) (\S+) .*rolling sds (\S+) (\S+) (\S+)", line)
+    return [float(g) for g in m.groups()]
+
+
+def _matched(ri, rj, rho, E, nu, gamma, e0):
+    """(X, gamma_R) written out here: agglo's eta_N = alpha(e0) sqrt(m* 4/3 E* a) at the JKR zero-load radius
+    a0 = (9 pi gamma R*^2/E*)^(1/3) of a sphere of radius ri against one of rj (inf: a wall of the same
+    material), and the 2025 damper's X with X m* a0 equal to it."""
+    from agglo.contact.damping import alpha_of_e
+    mi = 4 / 3 * math.pi * ri ** 3 * rho
+    if rj == math.inf:
+        R, meff = ri, mi
+    else:
+        mj = 4 / 3 * math.pi * rj ** 3 * rho
+        R, meff = ri * rj / (ri + rj), mi * mj / (mi + mj)
+    Es = E / (2 * (1 - nu ** 2))
+    a0 = (9 * math.pi * gamma * R ** 2 / Es) ** (1 / 3)
+    eta = alpha_of_e(e0) * math.sqrt(meff * 4 / 3 * Es * a0)
+    return eta / (meff * a0), eta
+
+
+def test_lognormal_deck_has_a_type_per_size_class(tmp_path):
+    """The log-normal plane variant (300 ash spheres, gsd 1.25): one atom type per size class, each class
+    spanning at most a factor 1.08 in radius (log-spaced bins over the drawn sizes, at most 24: the count is
+    recomputed here), every source particle typed into the class that holds its radius, the class radius the members'
+    geometric mean; each pair_coeff's damping X and rolling damper, and each type's fix wall/gran, equal agglo's
+    law at that type pair's class radii (at a0; written out in _matched). agglo_export.json maps every type
+    back to the ash material."""
+    import json
+    from agglo.scene import Scene
+    from coupling.lammps import export
+    F = benchmark("lammps_fibre")
+    d = F.plane_scene(300, "lognormal")
+    out = str(tmp_path / "ln")
+    export(Scene(d, source=F.SCENE), out, version="2025")
+    deck = open(os.path.join(out, "in.agglo")).read()
+    meta = json.load(open(os.path.join(out, "agglo_export.json")))
+    ntypes = int(re.search(r"(\d+) atom types", open(os.path.join(out, "scene.data")).read()).group(1)) - 1
+    # each source particle: its diameter, then its type
+    di = [float(m) / 2 for m in re.findall(r"set             group new diameter (\S+)", deck)]
+    ty = [int(m) for m in re.findall(r"set             group new type (\d+)", deck)]
+    assert len(di) == len(ty) == 300
+    r, ty = np.array(di), np.array(ty)
+    nbins = min(24, math.ceil(math.log(r.max() / r.min()) / math.log(1.08)))
+    edges = np.linspace(np.log(r.min()), np.log(r.max()), nbins + 1)
+    expect = len(np.unique(np.clip(np.digitize(np.log(r), edges) - 1, 0, nbins - 1)))
+    span = max(1.08, (r.max() / r.min()) ** (1 / nbins))
+    assert ntypes == expect == len(meta["type_radius"]) and ntypes > 8 and span == 1.08
+    assert meta["type_material"] == [0] * ntypes
+    rc = np.array(meta["type_radius"])
+    assert np.all(np.diff(rc) > 0)
+    for t in range(1, ntypes + 1):
+        mem = r[ty == t]
+        assert len(mem) and mem.max() / mem.min() <= span * (1 + 1e-12)
+        assert rc[t - 1] == pytest.approx(math.exp(np.log(mem).mean()), rel=1e-12)
+    ash = dict(rho=2500.0, E=1e10, nu=0.3, gamma=0.015, e0=0.6)      # examples/fibre_deposition.toml's ash
+    pairs = re.findall(r"(?m)^pair_coeff\s+(\d+) (\d+) (jkr .*)$", deck)
+    seen = set()
+    for i, j, line in pairs:
+        i, j = int(i), int(j)
+        if j == ntypes + 1:
+            continue                                   # the one-command type of a new source particle
+        E, X, nu, gam, kr, gr, xi = _deck_numbers(line)
+        x_ref, g_ref = _matched(rc[i - 1], rc[j - 1], **ash)
+        assert X == pytest.approx(x_ref, rel=1e-9) and gr == pytest.approx(g_ref, rel=1e-9), (i, j)
+        seen.add((i, j))
+    assert seen == {(i, j) for i in range(1, ntypes + 1) for j in range(i, ntypes + 1)}
+    walls = re.findall(r"(?m)^fix\s+wall0_t(\d+) t(\d+) wall/gran granular (jkr .*) xplane 0 NULL$", deck)
+    assert sorted(int(a) for a, b, _ in walls) == list(range(1, ntypes + 1))
+    for a, b, line in walls:
+        assert a == b
+        X, gr = _deck_numbers(line)[1], _deck_numbers(line)[5]
+        x_ref, g_ref = _matched(rc[int(a) - 1], math.inf, **ash)
+        assert X == pytest.approx(x_ref, rel=1e-9) and gr == pytest.approx(g_ref, rel=1e-9)
+    assert len(re.findall(r"(?m)^group\s+t\d+ type \d+$", deck)) == ntypes + 300   # at the start, per particle
+
+
+def two_size_scene(vs, vl, source, rs=0.4e-6, rl=1.6e-6):
+    """A 0.4 um and a 1.6 um ash sphere, 20 um apart, each 2 nm off the ash plane x = 0 moving onto it
+    head-on at vs and vl; materials steel (unused) then ash, so ash's index is 1; 0.5 us of 20 ps steps."""
+    from agglo.scene import Scene
+    ps = [{"positions": [[r + 2e-9, y, 5e-6]], "radius": r, "velocity": [-v, 0, 0], "material": "ash"}
+          for r, v, y in ((rs, vs, 5e-6), (rl, vl, 25e-6))]
+    return Scene({"scene": {"name": "two", "dt": 2e-11},
+                  "domain": {"lo": [-1e-6, 0, 0], "hi": [2e-5, 4e-5, 1e-5], "periodic": [False, True, True],
+                             "outflow": False},
+                  "materials": [{"name": "steel", "E": 2e11, "nu": 0.29, "rho": 7800.0, "gamma": 0.03},
+                                {"name": "ash", "E": 1e10, "gamma": 0.015}],
+                  "walls": [{"type": "plane", "point": [0, 0, 0], "normal": [1, 0, 0], "material": "ash"}],
+                  "particles": ps, "models": {"break_at": "pulloff_force"}, "output": {"every": 25000},
+                  "stop": {"steps": 25000}}, source=source)
+
+
+def test_small_and_large_spheres_damped_as_in_agglo(tmp_path, capsys):
+    """A 0.4 um and a 1.6 um ash sphere onto an ash plane in one deck (two size classes, two atom types, one
+    fix wall/gran each), LAMMPS 2025, against agglo's pair engine (break at the force minimum), each a bit
+    above its own sticking speed (0.4 um: 0.6 and 0.8 m/s; 1.6 um: 0.2 and 0.3 m/s): e_n within the mono
+    case's tolerance (test_wall_impacts_2025: -0.06 < LAMMPS - agglo < 0.03; measured -0.012 to -0.021).
+    With one type matched at the mean radius (1.0 um) the small sphere left at e_n 0.77-0.81 (its damper
+    (0.4)^(11/6) = 0.19 of agglo's) and the large one stuck. Imported, both are ash (material 1)."""
+    import agglo
+    from agglo.output import read_h5
+    from coupling.lammps import export
+    from coupling.lammps_import import read_dump
+    need("2025")
+    ash = agglo.Material(E=1e10, gamma=0.015)
+    rows = []
+    for vs, vl in ((0.6, 0.2), (0.8, 0.3)):
+        out = str(tmp_path / f"two{vs}")
+        export(two_size_scene(vs, vl, str(tmp_path / "two.toml")), out, version="2025")
+        deck = open(os.path.join(out, "in.agglo")).read()
+        assert "3 atom types" in open(os.path.join(out, "scene.data")).read()     # and a new source particle's
+        assert len(re.findall(r"(?m)^fix\s+wall0_t[12] t[12] wall/gran", deck)) == 2
+        run_deck(out, "2025")
+        fr = read_dump(os.path.join(out, DUMP))[-1][1]
+        k = np.argsort(fr["radius"])
+        for idx, r, v in ((k[0], 0.4e-6, vs), (k[1], 1.6e-6, vl)):
+            a = agglo.collide(r1=r, r2="wall", material=ash, wall_material=ash, v=v, theta=0, break_at="pulloff_force")
+            rows.append((r, v, a.e_n if a.outcome == "rebound" else 0.0, float(fr["vx"][idx]) / v))
+        if vs == 0.6:
+            run = str(tmp_path / "run")
+            assert main(["import", "lammps", out, "--out", run]) == 0
+            capsys.readouterr()
+            assert all(np.all(fr_["mat"] == 1) for fr_ in read_h5(os.path.join(run, "timeseries.h5")).values())
+    with capsys.disabled():
+        print("\n  ash on an ash plane, e_n agglo/LAMMPS 2025 (a type per size): " + "; ".join(
+            f"{r * 1e6:.1f} um {v} m/s {a:.3f}/{b:.3f}" for r, v, a, b in rows))
+    for r, v, a, b in rows:
+        assert a > 0.2 and -0.06 < b - a < 0.03, (r, v, a, b)
