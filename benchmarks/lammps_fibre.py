@@ -60,8 +60,9 @@ def plane_scene(count=200, sizes="mono", speeds=PLANE_SPEEDS, path=SCENE):
     cylinder needs fix wall/gran/region, which loses it). The plane is x = 0 (periodic y, z, 120 um square);
     ``count`` spheres enter over 10 us at random points 2.5 um from it, split evenly over sources moving along
     -x at ``speeds``. ``sizes`` "mono": the scene's median radius, where the 2025 damper is matched (at a0);
-    "lognormal": the scene's distribution (the damper is then matched at the mean radius only: LAMMPS's
-    eta = X m* a against agglo's alpha sqrt(m* 4/3 E* a) damps small spheres less, large ones more). No gas
+    "lognormal": the scene's distribution (the exporter writes one atom type per size class, each with its
+    damping matched at its class radius: with one type for all, LAMMPS's eta = X m* a against agglo's
+    alpha sqrt(m* 4/3 E* a) damped small spheres less, large ones more). No gas
     (the flow and drag are checked on their own in tests/test_lammps.py). A rebounding sphere leaves at
     e_n * speed and does not return; the run stops 10 us after the last entry, when every sphere has met the
     plane (or a deposit)."""

@@ -140,12 +140,15 @@ ASH = dict(name="ash", E=1e10, gamma=0.015)     # examples/fibre_deposition.toml
 RC = 5e-6                                       # the fibre's radius
 
 
-def fibre_impact_scene(v, r=0.8e-6, damping=True, source="f.toml", steps=60000, wall="cylinder"):
+def fibre_impact_scene(v, r=0.8e-6, damping=True, source="f.toml", steps=60000, wall="cylinder", theta=0.0):
     """One ash sphere of radius r 2 nm off the fibre (a cylinder of ash, radius 5 um, along z; or wall =
-    "plane": the plane x = -5 um tangent to the fibre's front, normal -x) moving head-on at it at speed v along
-    +x; break at the force minimum; no flow; steps of the scene's dt."""
+    "plane": the plane x = -5 um tangent to the fibre's front, normal -x) moving at it at speed v along +x,
+    head-on or (cylinder) with its centre's path offset in y so it meets the surface theta degrees from the
+    normal; break at the force minimum; no flow; steps of the scene's dt."""
     from agglo.scene import Scene
-    p = {"positions": [[-(RC + r + 2e-9), 0, 5e-6]], "radius": r, "velocity": [v, 0, 0], "material": "ash"}
+    y0 = (RC + r) * math.sin(math.radians(theta))
+    x0 = -(math.sqrt((RC + r) ** 2 - y0 * y0) + 2e-9)
+    p = {"positions": [[x0, y0, 5e-6]], "radius": r, "velocity": [v, 0, 0], "material": "ash"}
     w = {"type": "cylinder", "point": [0, 0, 0], "axis": [0, 0, 1], "radius": RC, "material": "ash"} \
         if wall == "cylinder" else {"type": "plane", "point": [-RC, 0, 0], "normal": [-1, 0, 0], "material": "ash"}
     d = {"scene": {"name": "f"}, "domain": {"lo": [-2e-5, -2e-5, 0], "hi": [2e-5, 2e-5, 1e-5],
@@ -157,28 +160,141 @@ def fibre_impact_scene(v, r=0.8e-6, damping=True, source="f.toml", steps=60000, 
 
 
 def _fibre_outcome(x, vx, v, r, wall):
-    """(e_n, stuck) from the sphere's final centre x and velocity vx: stuck while it touches the wall."""
+    """(e_n, stuck) from the sphere's final centre x and velocity vx (head-on; e_n = -vx/v): stuck while it
+    touches the wall."""
     gap = (math.hypot(x[0], x[1]) if wall == "cylinder" else -x[0]) - RC - r
     return -vx / v, bool(gap < 5e-9)
 
 
-def fibre_impact_agglo(folder, v, r=0.8e-6, damping=True, wall="cylinder"):
+def fibre_impact_agglo(folder, v, r=0.8e-6, damping=True, wall="cylinder", theta=0.0):
     """(e_n, stuck) of agglo's many-body engine (agglo.run.Runner) for the fibre impact."""
     from agglo.run import Runner
-    run = Runner(fibre_impact_scene(v, r, damping, os.path.join(folder, "f.toml"), wall=wall),
+    run = Runner(fibre_impact_scene(v, r, damping, os.path.join(folder, "f.toml"), wall=wall, theta=theta),
                  os.path.join(folder, "agglo"), progress=False)
     run.run()
     fr = run.series[-1]
     return _fibre_outcome(fr["x"][0], fr["v"][0][0], v, r, wall)
 
 
-def fibre_impact_lammps(folder, lmp, v, r=0.8e-6, damping=True, ranks=1, wall="cylinder"):
+def fibre_impact_lammps(folder, lmp, v, r=0.8e-6, damping=True, ranks=1, wall="cylinder", theta=0.0):
     """(e_n, stuck) of the exported fibre impact run by LAMMPS 2025 (the cylinder as fix wall/gran/region, the
     plane as fix wall/gran xplane)."""
     from coupling.lammps import export
     from coupling.lammps_import import read_dump
     out = os.path.join(folder, "lmp")
-    export(fibre_impact_scene(v, r, damping, os.path.join(folder, "f.toml"), wall=wall), out, version="2025")
+    export(fibre_impact_scene(v, r, damping, os.path.join(folder, "f.toml"), wall=wall, theta=theta), out,
+           version="2025")
     run_exported(out, lmp, ranks)
     fr = read_dump(os.path.join(out, "dump.agglo"))[-1][1]
     return _fibre_outcome([fr["x"][0], fr["y"][0]], fr["vx"][0], v, r, wall)
+
+
+def fibre_size_table(radii=(0.5e-6, 0.8e-6, 1.2e-6), speeds=(0.3, 0.5, 0.7, 1.0), thetas=(0, 45)):
+    """Single impacts on the fibre by size: each radius and speed, head-on and oblique, agglo's many-body engine
+    against LAMMPS 2025 (the exported deck: fix wall/gran/region cylinder); prints 'stick' or -v_x'/v (e_n
+    head-on; oblique, the rebound's x component) of each code.
+
+        python -c "import sys; sys.path.insert(0, 'benchmarks'); import lammps_wall_impacts as W; W.fibre_size_table()"
+    """
+    lmp = lmp_of("2025")
+    print(f"{'r um':>5} {'theta':>5} " + " ".join(f"{v:>13}" for v in speeds) + "   (agglo / LAMMPS 2025)", flush=True)
+    for r in radii:
+        for th in thetas:
+            cells = []
+            for v in speeds:
+                out = []
+                with tempfile.TemporaryDirectory() as tmp:
+                    for fn in ("agglo", "lammps"):
+                        if fn == "agglo":
+                            en, stuck = fibre_impact_agglo(tmp, v, r, wall="cylinder", theta=th)
+                        else:
+                            en, stuck = fibre_impact_lammps(tmp, lmp, v, r, wall="cylinder", theta=th)
+                        out.append("stick" if stuck else f"{en:.3f}")
+                cells.append("/".join(out))
+            print(f"{r * 1e6:5.2f} {th:5.0f} " + " ".join(f"{c:>13}" for c in cells), flush=True)
+
+
+def pair_impact_lammps(folder, lmp, v, r1, r2, theta=0.0):
+    """(e_n, stuck) of a free ash sphere r1 meeting a free ash sphere r2 at relative speed v, theta degrees off
+    head-on (centre of mass at rest, break at the force minimum), run by LAMMPS 2025 from the exported deck.
+    The scene holds a plane far away (x = -20 um, untouched) so the deck matches pair damping at a0 as in the
+    fibre scene's deck (a scene with walls); e_n = -(v_rel' . n)/(v cos theta), n the line of centres at the
+    end."""
+    from agglo.scene import Scene
+    from coupling.lammps import export
+    from coupling.lammps_import import read_dump
+    m1, m2 = r1 ** 3, r2 ** 3
+    th = math.radians(theta)
+    d0 = r1 + r2 + 2e-9
+    x1, x2 = [-d0 * math.cos(th) / 2, -d0 * math.sin(th) / 2, 5e-6], [d0 * math.cos(th) / 2, d0 * math.sin(th) / 2, 5e-6]
+    ps = [{"positions": [x1], "radius": r1, "velocity": [v * m2 / (m1 + m2), 0, 0], "material": "ash"},
+          {"positions": [x2], "radius": r2, "velocity": [-v * m1 / (m1 + m2), 0, 0], "material": "ash"}]
+    out = os.path.join(folder, "pair")
+    sc = Scene({"scene": {"name": "pair", "dt": 2e-11}, "materials": [ASH],
+                "domain": {"lo": [-2e-5, -2e-5, 0], "hi": [2e-5, 2e-5, 1e-5], "periodic": [False, False, True],
+                           "outflow": False},
+                "walls": [{"type": "plane", "point": [-2e-5, 0, 0], "normal": [1, 0, 0], "material": "ash"}],
+                "particles": ps, "models": {"break_at": "pulloff_force"},
+                "output": {"every": 40000, "vtk": False, "png": False}, "stop": {"steps": 40000}},
+               source=os.path.join(folder, "p.toml"))
+    export(sc, out, version="2025")
+    run_exported(out, lmp)
+    fr = read_dump(os.path.join(out, "dump.agglo"))[-1][1]
+    i, j = (0, 1) if fr["radius"][0] == r1 else (1, 0)
+    dx = np.array([fr["x"][j] - fr["x"][i], fr["y"][j] - fr["y"][i], fr["z"][j] - fr["z"][i]])
+    dv = np.array([fr["vx"][j] - fr["vx"][i], fr["vy"][j] - fr["vy"][i], fr["vz"][j] - fr["vz"][i]])
+    dist = float(np.linalg.norm(dx))
+    return float(dv @ dx / dist) / (v * math.cos(th)), bool(dist < r1 + r2 + 5e-9)
+
+
+def pair_size_table(pairs=((0.5e-6, 0.5e-6), (0.8e-6, 0.8e-6), (1.2e-6, 1.2e-6), (0.5e-6, 1.2e-6)),
+                    speeds=(0.3, 0.5, 0.7, 1.0), thetas=(0, 45)):
+    """Single sphere-sphere impacts by size (free spheres, the deposit's case with a free target): agglo's pair
+    engine (agglo.collide) against LAMMPS 2025 (:func:`pair_impact_lammps`); 'stick' or e_n of each code.
+
+        python -c "import sys; sys.path.insert(0, 'benchmarks'); import lammps_wall_impacts as W; W.pair_size_table()"
+    """
+    import agglo
+    ash = agglo.Material(E=ASH["E"], gamma=ASH["gamma"])
+    lmp = lmp_of("2025")
+    print(f"{'r1 um':>5} {'r2 um':>5} {'theta':>5} " + " ".join(f"{v:>13}" for v in speeds) +
+          "   (agglo / LAMMPS 2025)", flush=True)
+    for r1, r2 in pairs:
+        for th in thetas:
+            cells = []
+            for v in speeds:
+                a = agglo.collide(r1=r1, r2=r2, v=v, theta=th, material=ash, material2=ash, break_at="pulloff_force")
+                with tempfile.TemporaryDirectory() as tmp:
+                    en, stuck = pair_impact_lammps(tmp, lmp, v, r1, r2, th)
+                cells.append(("stick" if a.outcome != "rebound" else f"{a.e_n:.3f}") + "/" +
+                             ("stick" if stuck else f"{en:.3f}"))
+            print(f"{r1 * 1e6:5.2f} {r2 * 1e6:5.2f} {th:5.0f} " + " ".join(f"{c:>13}" for c in cells), flush=True)
+
+
+def sticking_speeds(radii=(0.5e-6, 0.65e-6, 0.8e-6, 1.0e-6, 1.2e-6), lo=0.05, hi=1.2, iters=7):
+    """Head-on sticking speed of an ash sphere on the ash plane by size, by bisection: agglo's pair engine
+    (agglo.collide, wall of ash) against LAMMPS 2025 (fix wall/gran xplane, the exported deck of
+    :func:`fibre_impact_scene` with wall = "plane"); prints the bracket of each (m/s).
+
+        python -c "import sys; sys.path.insert(0, 'benchmarks'); import lammps_wall_impacts as W; W.sticking_speeds()"
+    """
+    import agglo
+    ash = agglo.Material(E=ASH["E"], gamma=ASH["gamma"])
+    lmp = lmp_of("2025")
+
+    def bisect(sticks):
+        a, b = lo, hi
+        for _ in range(iters):
+            m = 0.5 * (a + b)
+            a, b = (m, b) if sticks(m) else (a, m)
+        return a, b
+    print(f"{'r um':>5} {'agglo V_stick m/s':>18} {'LAMMPS 2025':>14}", flush=True)
+    for r in radii:
+        ag = bisect(lambda v: agglo.collide(r1=r, r2="wall", material=ash, wall_material=ash, v=v, theta=0,
+                                            break_at="pulloff_force").outcome != "rebound")
+
+        def lm(v):
+            with tempfile.TemporaryDirectory() as tmp:
+                return fibre_impact_lammps(tmp, lmp, v, r, wall="plane")[1]
+        lb = bisect(lm)
+        print(f"{r * 1e6:5.2f} {ag[0]:8.3f}-{ag[1]:.3f} {lb[0]:8.3f}-{lb[1]:.3f}", flush=True)
