@@ -4,6 +4,7 @@ efficiency of each with its binomial error, the difference against the combined 
 a difference of 0.05 would need to be resolved (two standard errors).
 
     python benchmarks/lammps_fibre.py [--variant plane|fibre] [--sizes mono|lognormal] [--count N] [--ranks 2]
+                                      [--entry 2.5e-6]
                                       [--out fibre_cmp] [--lmp PATH]
 
 The default, ``--variant plane``, is the comparison that should agree (:func:`plane_scene`: the fibre's
@@ -54,18 +55,21 @@ def binomial(k, n):
 PLANE_SPEEDS = (0.22, 0.26, 0.30, 0.34)   # m/s, around V_CN of a 0.8 um ash sphere on ash (0.27-0.30 in both codes)
 
 
-def plane_scene(count=200, sizes="mono", speeds=PLANE_SPEEDS, path=SCENE):
+def plane_scene(count=200, sizes="mono", speeds=PLANE_SPEEDS, path=SCENE, entry=2.5e-6):
     """The fibre scene's particles (material, break at the force minimum) shot at an axis-aligned plane of the
     fibre's material, which LAMMPS 2025 takes as ``fix wall/gran xplane`` with JKR's hysteresis (the fibre's
     cylinder needs fix wall/gran/region, which loses it). The plane is x = 0 (periodic y, z, 120 um square);
-    ``count`` spheres enter over 10 us at random points 2.5 um from it, split evenly over sources moving along
+    ``count`` spheres enter over 10 us at random points ``entry`` (2.5 um) from it, split evenly over sources moving along
     -x at ``speeds``. ``sizes`` "mono": the scene's median radius, where the 2025 damper is matched (at a0);
     "lognormal": the scene's distribution (the exporter writes one atom type per size class, each with its
     damping matched at its class radius: with one type for all, LAMMPS's eta = X m* a against agglo's
     alpha sqrt(m* 4/3 E* a) damped small spheres less, large ones more). No gas
     (the flow and drag are checked on their own in tests/test_lammps.py). A rebounding sphere leaves at
     e_n * speed and does not return; the run stops 10 us after the last entry, when every sphere has met the
-    plane (or a deposit)."""
+    plane (or a deposit), or ``entry`` at the slowest speed plus 2.5 us after it, if later. LAMMPS places a
+    new sphere no nearer than r + r_max to any centre (create_atoms random ... overlap), agglo only where it
+    overlaps none: with log-normal sizes (r_max 1.75 um) and entry = 2.5 um, no LAMMPS sphere can enter above
+    a deposited one, so pass entry = 6 um (beyond r + 2 r_max) to compare the impacts alone."""
     with open(path, "rb") as f:
         d = tomllib.load(f)
     src = d["sources"][0]
@@ -76,11 +80,11 @@ def plane_scene(count=200, sizes="mono", speeds=PLANE_SPEEDS, path=SCENE):
             "domain": {"lo": [0.0, 0.0, 0.0], "hi": [20e-6, L, L], "periodic": [False, True, True]},
             "walls": [{"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [1.0, 0.0, 0.0],
                        "material": d["walls"][0]["material"]}],
-            "sources": [{"region": {"lo": [2.5e-6, 0.0, 0.0], "hi": [2.5e-6, L, L]}, "rate": per[k] / 1e-5,
+            "sources": [{"region": {"lo": [entry, 0.0, 0.0], "hi": [entry, L, L]}, "rate": per[k] / 1e-5,
                          "count": per[k], "size": size, "velocity": [-v, 0.0, 0.0], "material": src["material"]}
                         for k, v in enumerate(speeds) if per[k]],
             "models": {"break_at": "pulloff_force"}, "output": {"every": 20000, "vtk": False, "png": False},
-            "stop": {"time": 2e-5}}
+            "stop": {"time": max(2e-5, 1e-5 + entry / min(speeds) + 2.5e-6)}}
 
 
 def run_agglo(d, out):
@@ -101,7 +105,7 @@ def run_lammps(d, folder, run, ranks, lmp):
         return json.load(f)
 
 
-def compare(count, out, ranks=2, lmp=None, variant="plane", sizes=None):
+def compare(count, out, ranks=2, lmp=None, variant="plane", sizes=None, entry=2.5e-6):
     """Both runs of ``variant`` ("plane": :func:`plane_scene`, the comparison that should agree; "fibre": the
     fibre scene itself, where LAMMPS's region wall drops JKR's hysteresis) with ``sizes`` ("mono": the scene's
     median radius; "lognormal": its distribution; None: mono for the plane, lognormal for the fibre); returns
@@ -110,7 +114,7 @@ def compare(count, out, ranks=2, lmp=None, variant="plane", sizes=None):
     os.makedirs(out, exist_ok=True)
     sizes = sizes or ("mono" if variant == "plane" else "lognormal")
     if variant == "plane":
-        d = plane_scene(count or 800, sizes)
+        d = plane_scene(count or 800, sizes, entry=entry)
     else:
         d = compatible_scene(count)
         if sizes == "mono":
@@ -144,10 +148,11 @@ def main():
     ap.add_argument("--sizes", choices=("mono", "lognormal"), help="default: plane mono, fibre lognormal")
     ap.add_argument("--count", type=int, default=None, help="particles (default: plane 800, fibre the scene's 120)")
     ap.add_argument("--ranks", type=int, default=2)
+    ap.add_argument("--entry", type=float, default=2.5e-6, help="plane: the sources' distance from the plane (m)")
     ap.add_argument("--out", default="fibre_cmp")
     ap.add_argument("--lmp")
     a = ap.parse_args()
-    res = compare(a.count, a.out, a.ranks, a.lmp, a.variant, a.sizes)
+    res = compare(a.count, a.out, a.ranks, a.lmp, a.variant, a.sizes, a.entry)
     with open(os.path.join(a.out, "comparison.json"), "w") as f:
         json.dump(res, f, indent=2)
 

@@ -77,7 +77,9 @@ Scene physics in LAMMPS commands (no Python in the loop):
   (agglo redraws up to 50 times while the spheres overlap; placing agglo's first draw unchecked put
   spheres into each other in the plate scene, and the JKR repulsion shot them out at up to 11 m/s);
   velocity the flow's at the drawn point (``velocity set v_ux v_uy v_uz``) or the source's; positions
-  agree in distribution, not one by one (stated);
+  agree in distribution for one size, not one by one; with a size spread LAMMPS's exclusion r + r_max
+  exceeds agglo's r + r_j (``overlap`` takes one distance), so new spheres keep further from existing ones
+  (stated);
 - outflow: ``boundary f`` on non-periodic axes drops leaving atoms (``thermo_modify lost ignore`` after the
   last ``thermo_style``, which would reset it); ``outflow = false``: ``boundary m`` (the box follows them);
 - stop: ``stop.time``/``stop.steps`` set the step count. ``stop.settled``/``stop.injected`` (no particle
@@ -493,7 +495,10 @@ def export(scene, out, version=None):
     if scene.sources:
         differ.append(f"{len(scene.sources)} source(s): agglo's sizes and entry steps; positions are LAMMPS's own "
                       "uniform draws in the region (create_atoms random, redrawn while within r + r_max of a centre, "
-                      "50 tries; agglo redraws overlapping spheres, 50 tries): the same distribution, other points; "
+                      "50 tries; agglo redraws overlapping spheres, 50 tries): other points, and with a size spread "
+                      "not the same distribution: LAMMPS keeps a new sphere r + r_max from every centre where agglo "
+                      "needs r + r_j (log-normal ash spheres entering 2.5 um above a plane: none landed on a deposited "
+                      "one in LAMMPS, 46 contacts in agglo; docs/reports/lammps_fibre.txt); "
                       "a particle that finds no room is dropped by LAMMPS, delayed to the next check by agglo" + (
                           "; LAMMPS 2021 has no overlap check in create_atoms: agglo's first draw is placed and "
                           "dropped at once (delete_atoms overlap) if it overlaps" if version == "2021" else ""))
