@@ -66,7 +66,7 @@ def plane_scene(count=200, sizes="mono", speeds=PLANE_SPEEDS, path=SCENE, entry=
     alpha sqrt(m* 4/3 E* a) damped small spheres less, large ones more). No gas
     (the flow and drag are checked on their own in tests/test_lammps.py). A rebounding sphere leaves at
     e_n * speed and does not return; the run stops 10 us after the last entry, when every sphere has met the
-    plane (or a deposit), or ``entry`` at the slowest speed plus 2.5 us after it, if later. LAMMPS places a
+    plane (or a deposit); a farther ``entry`` adds its extra flight at the slowest speed. LAMMPS places a
     new sphere no nearer than r + r_max to any centre (create_atoms random ... overlap), agglo only where it
     overlaps none: with log-normal sizes (r_max 1.75 um) and entry = 2.5 um, no LAMMPS sphere can enter above
     a deposited one, so pass entry = 6 um (beyond r + 2 r_max) to compare the impacts alone."""
@@ -84,7 +84,7 @@ def plane_scene(count=200, sizes="mono", speeds=PLANE_SPEEDS, path=SCENE, entry=
                          "count": per[k], "size": size, "velocity": [-v, 0.0, 0.0], "material": src["material"]}
                         for k, v in enumerate(speeds) if per[k]],
             "models": {"break_at": "pulloff_force"}, "output": {"every": 20000, "vtk": False, "png": False},
-            "stop": {"time": max(2e-5, 1e-5 + entry / min(speeds) + 2.5e-6)}}
+            "stop": {"time": 2e-5 + max(0.0, entry - 2.5e-6) / min(speeds)}}
 
 
 def run_agglo(d, out):

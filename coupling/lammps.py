@@ -418,9 +418,11 @@ def export(scene, out, version=None):
         all_type[sel] = len(types) + 1 + idx
         types += [(m, float(x)) for x in rc]
     T = len(types)
-    if len(scene.walls) and T > MAX_TYPES:
-        raise InputError(f"materials: {len(present)} particle materials need {T} atom types with a wall fix "
+    if T > MAX_TYPES:
+        raise InputError(f"materials: {len(present)} particle materials need {T} atom types with a group "
                          f"each, more than LAMMPS's 32 groups allow (at most {MAX_TYPES} particle materials)")
+    # the largest radius of each type among the initial particles (the sources' overlap test adds theirs)
+    type_rmax = {int(t): float(r[typ == t].max()) for t in np.unique(typ)}
     typ = all_type[:len(r)]
     src_type = {(d[4], d[5]): int(t) for d, t in zip(src, all_type[len(r):])}
     if version == "2021" and any(scene.materials[k].gamma > 0 for k in scene.wall_mats):
@@ -539,8 +541,9 @@ def export(scene, out, version=None):
     names = {k: n for n, k in scene.mat_index.items()}
     c += [f"# atom types: (material, size class radius): " + ", ".join(
         f"{t + 1} = ({names[m]}, {rc:.4g} m)" for t, (m, rc) in enumerate(types)) + f"; {T + 1}: a new source particle"]
-    if len(scene.walls) and T > 1:
-        c += ["# one group per type for the per-type wall fixes (source particles join theirs when typed)"]
+    if T > 1:
+        c += ["# one group per type, for the per-type wall fixes and the sources' overlap test (source particles",
+              "# join theirs when typed)"]
         c += [f"group           {g} type {t + 1}" for t, g in enumerate(groups)]
     c += ["",
           "pair_style      granular"]
@@ -573,7 +576,7 @@ def export(scene, out, version=None):
           f"thermo          {every}",
           f"dump            frames all custom {every} {DUMP} {DUMP_COLUMNS}",
           "dump_modify     frames sort id format float %.17g", ""]
-    c += _run_lines(scene, ins, steps, src_type, T, groups if len(scene.walls) and T > 1 else None, version)
+    c += _run_lines(scene, ins, steps, src_type, T, groups if T > 1 else None, type_rmax, version)
     c += ["", "# the final state as the dump's last frame (the step count need not be a multiple of the interval)",
           "undump          frames",
           f"write_dump      all custom {DUMP} {DUMP_COLUMNS} modify append yes sort id format float %.17g",
@@ -635,14 +638,27 @@ def _break_gap(scene, rmax):
     return jkr_scales(rmax / 2, E, g)[2]
 
 
-def _run_lines(scene, ins, steps, src_type, T, groups=None, version="2025"):
+def _run_lines(scene, ins, steps, src_type, T, groups=None, type_rmax=(), version="2025"):
     """The run: one ``run`` when nothing is inserted, else runs between the insertion steps; each source
-    particle placed by ``create_atoms random`` in its source's region (no centre within r + r_max; 2025) as
-    type T + 1, then given its type ``src_type[(s, k)]`` (and added to that type's group of ``groups``).
+    particle placed by ``create_atoms random`` in its source's region as type T + 1, then given its type
+    ``src_type[(s, k)]`` (and added to that type's group of ``groups``). ``type_rmax``: {type: largest radius
+    of its initial particles}.
+
+    The overlap test: ``create_atoms ... overlap D`` takes one distance. With one type (one size) D = r + r_max
+    is agglo's test (no centre within r + r_j). With several types (``groups``) D = r + r_min, and then for
+    each type t present ``delete_atoms overlap (r + r_max,t) new t`` (r_max,t the largest radius of type t
+    placed so far: within LAMMPS's neighbour cutoff, which it must not exceed) drops the newcomer if it lies
+    within that of a type-t centre; 2025 redraws it (a new seed) up to 50
+    times in an input-script loop (label / next / jump SELF), as agglo redraws. So the exclusion exceeds
+    agglo's r + r_j by at most r_max,t - r_j (under 8 % of r_j); a single D = r + r_max kept new log-normal
+    spheres 2.5 um from every centre and suppressed in-flight collisions (docs/reports/lammps_fibre.txt).
     LAMMPS 2021's create_atoms has no overlap check: there agglo's first draw is placed and dropped at once
-    (``delete_atoms overlap``) if a centre lies within r + r_max (stated)."""
-    rmax = max([d[2] for lst in ins.values() for d in lst] +
-               [float(p["r"].max()) for p in scene.particles if len(p["r"])])
+    (``delete_atoms overlap``) if it lies within r + r_max of a centre (stated): per-type distances there
+    missed overlaps (a 0.36 um sphere placed 1.27 um from a 1.67 um one's centre), so 2021 keeps the one
+    distance."""
+    rs = [d[2] for lst in ins.values() for d in lst] + [float(r) for p in scene.particles for r in p["r"]]
+    rmax, rmin = max(rs), min(rs)
+    placed = dict(type_rmax)
     c, done = [], 0
     for s, src in enumerate(scene.sources):
         lo, hi = src["lo"], src["hi"]
@@ -661,13 +677,26 @@ def _run_lines(scene, ins, steps, src_type, T, groups=None, version="2025"):
                 vel = "v_ux v_uy v_uz" if scene.flow else "0 0 0"
             else:
                 vel = f"{u[0]:.17g} {u[1]:.17g} {u[2]:.17g}"
+            # the diameter before any delete_atoms: LAMMPS sizes its neighbour lists by the largest radius,
+            # and a new atom's default diameter is 1 (m)
+            size = f"set             group new diameter {2 * r:.17g}"
+            drop = [f"delete_atoms    overlap {r + rmax:.17g} new all compress no"] if not groups or version == "2021" else \
+                [f"delete_atoms    overlap {r + placed[t]:.17g} new {groups[t - 1]} compress no" for t in sorted(placed)]
+            t_new = src_type[s, k]
+            placed[t_new] = max(placed.get(t_new, 0.0), r)
             if version == "2021":
                 c += [f"create_atoms    {T + 1} single {x[0]:.17g} {x[1]:.17g} {x[2]:.17g} units box",
-                      f"group           new type {T + 1}", f"set             group new diameter {2 * r:.17g}",
-                      f"delete_atoms    overlap {r + rmax:.17g} new all compress no"]
-            else:
+                      f"group           new type {T + 1}", size] + drop
+            elif not groups:
                 c += [f"create_atoms    {T + 1} random 1 {seed} src{s} overlap {r + rmax:.17g} maxtry 50 units box",
-                      f"group           new type {T + 1}", f"set             group new diameter {2 * r:.17g}"]
+                      f"group           new type {T + 1}", size]
+            else:
+                lab = f"src_{s}_{k}"
+                c += ["variable        try loop 50", f"label           {lab}",
+                      f"create_atoms    {T + 1} random 1 $({seed}+v_try) src{s} overlap {r + rmin:.17g} maxtry 50 "
+                      "units box", f"group           new type {T + 1}", size] + drop + [
+                      f'if              "$(count(new)) > 0" then "jump SELF {lab}_in"', "next            try",
+                      f"jump            SELF {lab}", f"label           {lab}_in", "variable        try delete"]
             c += [f"set             group new density {scene.materials[mat].rho:.17g}",
                   f"velocity        new set {vel} units box",
                   f"set             group new type {src_type[s, k]}"]

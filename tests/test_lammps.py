@@ -729,3 +729,39 @@ def test_small_and_large_spheres_damped_as_in_agglo(tmp_path, capsys):
             f"{r * 1e6:.1f} um {v} m/s {a:.3f}/{b:.3f}" for r, v, a, b in rows))
     for r, v, a, b in rows:
         assert a > 0.2 and -0.06 < b - a < 0.03, (r, v, a, b)
+
+
+def test_sources_with_a_size_spread_place_as_agglo_does(tmp_path):
+    """Log-normal spheres (median 0.5 um, gsd 1.6: several size classes) crowding a 6 um source cube, 10 ns
+    apart: no two ever overlap by more than a JKR contact does (centres >= 0.99 (r_i + r_j)), and some newcomer
+    sits nearer than r + r_max to an earlier sphere, which agglo's test allows (no overlap) and the single
+    distance r + r_max of create_atoms ... overlap did not (it kept new log-normal spheres 2.5 um from every
+    centre and so removed in-flight collisions; docs/reports/lammps_fibre.txt). LAMMPS 2025 (2021 keeps the
+    single distance: its per-type delete_atoms missed overlaps)."""
+    from agglo.scene import Scene
+    from coupling.lammps import export
+    from coupling.lammps_import import read_dump
+    gen = "2025"
+    need(gen)
+    d = {"scene": {"name": "src", "dt": 1e-9, "seed": 4}, "domain": {"lo": [0, 0, 0], "hi": [2e-5] * 3,
+                                                                   "periodic": [True] * 3},
+         "sources": [{"region": {"lo": [5e-6] * 3, "hi": [11e-6] * 3}, "rate": 1e8, "count": 40,
+                      "size": {"dist": "lognormal", "median": 0.5e-6, "gsd": 1.6}, "velocity": [0.01, 0, 0]}],
+         "output": {"every": 100}, "stop": {"steps": 4000}}
+    out = str(tmp_path / gen)
+    export(Scene(d, source=str(tmp_path / "s.toml")), out, version=gen)
+    deck = open(os.path.join(out, "in.agglo")).read()
+    rmax = max(float(m) / 2 for m in re.findall(r"set             group new diameter (\S+)", deck))
+    assert int(re.search(r"(\d+) atom types", open(os.path.join(out, "scene.data")).read()).group(1)) > 3
+    n = int(re.search(r"NATOMS_END (\d+)", run_deck(out, gen)).group(1))
+    assert n >= 20
+    closer = False
+    for _, fr in read_dump(os.path.join(out, DUMP)):
+        x = np.column_stack([fr["x"], fr["y"], fr["z"]])
+        r, ids = fr["radius"], fr["id"]
+        dist = np.linalg.norm(x[:, None] - x[None], axis=2)
+        i, j = np.triu_indices(len(r), 1)
+        assert np.all(dist[i, j] >= 0.99 * (r[i] + r[j]))
+        later = np.where(ids[i] > ids[j], r[i], r[j])
+        closer |= bool(np.any(dist[i, j] < later + rmax - 5e-8))
+    assert closer
