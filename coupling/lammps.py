@@ -77,8 +77,9 @@ Scene physics in LAMMPS commands (no Python in the loop):
   (agglo redraws up to 50 times while the spheres overlap; placing agglo's first draw unchecked put
   spheres into each other in the plate scene, and the JKR repulsion shot them out at up to 11 m/s);
   velocity the flow's at the drawn point (``velocity set v_ux v_uy v_uz``) or the source's; positions
-  agree in distribution for one size, not one by one; with a size spread LAMMPS's exclusion r + r_max
-  exceeds agglo's r + r_j (``overlap`` takes one distance), so new spheres keep further from existing ones
+  agree in distribution, not one by one. ``overlap`` takes one distance, so with several size classes
+  (2025) the newcomer is created at r + r_min and tested per type group (``delete_atoms overlap``
+  r + r_max,t), redrawn in an input-script loop (:func:`_run_lines`); 2021 keeps the one distance r + r_max
   (stated);
 - outflow: ``boundary f`` on non-periodic axes drops leaving atoms (``thermo_modify lost ignore`` after the
   last ``thermo_style``, which would reset it); ``outflow = false``: ``boundary m`` (the box follows them);
@@ -496,11 +497,13 @@ def export(scene, out, version=None):
         differ.append("Brownian force: LAMMPS's random streams (per rank): the same variance, other deviates")
     if scene.sources:
         differ.append(f"{len(scene.sources)} source(s): agglo's sizes and entry steps; positions are LAMMPS's own "
-                      "uniform draws in the region (create_atoms random, redrawn while within r + r_max of a centre, "
-                      "50 tries; agglo redraws overlapping spheres, 50 tries): other points, and with a size spread "
-                      "not the same distribution: LAMMPS keeps a new sphere r + r_max from every centre where agglo "
-                      "needs r + r_j (log-normal ash spheres entering 2.5 um above a plane: none landed on a deposited "
-                      "one in LAMMPS, 46 contacts in agglo; docs/reports/lammps_fibre.txt); "
+                      "uniform draws in the region (create_atoms random, redrawn up to 50 times while within " + (
+                          "r + r_max,t of a type-t centre, r_max,t that type's largest radius: delete_atoms overlap per "
+                          "type group in an input loop; at most 8 % beyond agglo's r + r_j" if T > 1 and version == "2025"
+                          else "r + r_max of a centre" + (": with a size spread more than agglo's r + r_j, so fewer "
+                                                          "close pairs" if T > 1 else "")) +
+                      "; agglo redraws overlapping spheres, 50 tries): " +
+                      ("other points" if T > 1 and version == "2021" else "the same distribution, other points") + "; "
                       "a particle that finds no room is dropped by LAMMPS, delayed to the next check by agglo" + (
                           "; LAMMPS 2021 has no overlap check in create_atoms: agglo's first draw is placed and "
                           "dropped at once (delete_atoms overlap) if it overlaps" if version == "2021" else ""))
