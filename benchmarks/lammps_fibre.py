@@ -66,10 +66,8 @@ def plane_scene(count=200, sizes="mono", speeds=PLANE_SPEEDS, path=SCENE, entry=
     alpha sqrt(m* 4/3 E* a) damped small spheres less, large ones more). No gas
     (the flow and drag are checked on their own in tests/test_lammps.py). A rebounding sphere leaves at
     e_n * speed and does not return; the run stops 10 us after the last entry, when every sphere has met the
-    plane (or a deposit); a farther ``entry`` adds its extra flight at the slowest speed. LAMMPS places a
-    new sphere no nearer than r + r_max to any centre (create_atoms random ... overlap), agglo only where it
-    overlaps none: with log-normal sizes (r_max 1.75 um) and entry = 2.5 um, no LAMMPS sphere can enter above
-    a deposited one, so pass entry = 6 um (beyond r + 2 r_max) to compare the impacts alone."""
+    plane (or a deposit); a farther ``entry`` adds its extra flight at the slowest speed (a deck that tests
+    overlaps at the one distance r + r_max, as LAMMPS 2021's, keeps new spheres from deposits within it)."""
     with open(path, "rb") as f:
         d = tomllib.load(f)
     src = d["sources"][0]

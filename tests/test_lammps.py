@@ -551,9 +551,9 @@ def test_fibre_capture_on_two_ranks(tmp_path, capsys):
     LAMMPS capturing no more than agglo beyond two combined binomial errors. Not equality: the fibre needs
     fix wall/gran/region, which in LAMMPS 2025 drops JKR's hysteresis
     (test_fibre_cylinder_impacts_lose_hysteresis_in_lammps_2025), which also lets deposited spheres be knocked
-    off, and LAMMPS's source placement keeps new spheres r + r_max from every centre; both lower LAMMPS's
-    capture (measured 6/16 against 1/16; the whole scene: 80/120 against 72/120, 244/300 against 165/300 with
-    a type per size class, docs/reports/lammps_fibre.txt)."""
+    off; it lowers LAMMPS's capture (measured 6/16 against 1/16; the whole scene: 80/120 against 72/120,
+    244/300 against 219/300 with a type per size class and the per-type source placement,
+    docs/reports/lammps_fibre.txt)."""
     need("2025", 2)
     F = benchmark("lammps_fibre")
     d = F.compatible_scene(16)
