@@ -176,12 +176,13 @@ def size_classes(radii, max_classes):
     """Size classes of one material's radii: (class radii, class index of each radius). At most
     ``max_classes`` distinct radii: each its own class (exact). Otherwise log-spaced bins between the smallest
     and largest radius, as many as keep r_max/r_min of a bin at or below CLASS_RATIO (at most
-    ``max_classes``: then each spans (r_max/r_min)^(1/max_classes) of the whole), empty bins dropped; a class's radius is the geometric mean of its members. A member of
-    radius r then gets the constants of the class radius r_c, r/r_c within a factor CLASS_RATIO (about 1.04
-    for a member at a full bin's edge when r_c is near its middle): the 2025 damper's eta_LAMMPS/eta_agglo =
-    sqrt(m* a/(m*_c a_c)) = (r/r_c)^(11/6) for a wall contact at a0 (m* = m ~ r^3, a0 ~ r^(2/3)), about 7 %
-    there (the rolling damper, agglo's eta_N at a0, alike; LAMMPS's rolling stiffness column 4 F_C/R* =
-    12 pi gamma has no size in it; the rolling limit xi_crit/R* scales as r_c/r)."""
+    ``max_classes``: then each spans (r_max/r_min)^(1/max_classes) of the whole), empty bins dropped; a
+    class's radius is the geometric mean of its members. A member of radius r then gets the constants of
+    the class radius r_c, r/r_c within a factor CLASS_RATIO (about 1.04 for a member at a full bin's edge
+    when r_c is near its middle): the 2025 damper's eta_LAMMPS/eta_agglo = sqrt(m* a/(m*_c a_c)) =
+    (r/r_c)^(11/6) for a wall contact at a0 (m* = m ~ r^3, a0 ~ r^(2/3)), about 7 % there (the rolling
+    damper, agglo's eta_N at a0, alike; LAMMPS's rolling stiffness column 4 F_C/R* = 12 pi gamma has no size
+    in it; the rolling limit xi_crit/R* scales as r_c/r)."""
     radii = np.asarray(radii, float)
     u = np.unique(radii)
     if len(u) <= max_classes:
@@ -263,10 +264,10 @@ def _model(m, scene, pair, gen, V):
 def wall_lines(k, w, models):
     """A wall row (agglo.walls layout: kind, point, normal/axis, radius) as LAMMPS commands, one fix per
     (group, contact model) of ``models`` (one per atom type, each with its own constants; a single entry is
-    written as the one fix ``wall{k}``, else ``wall{k}_{group}``). A plane along x, y or z is ``fix wall/gran ... {x,y,z}plane`` (particles on the normal's
-    side): LAMMPS 2025's ``fix wall/gran/region`` loses JKR's hysteresis (it lets go of the sphere where the
-    surfaces part, not at the pull-off distance: with damping off a 1 um sphere leaves the plate's steel
-    at 0.3 m/s with e_n 1.000, against 0.959 from fix wall/gran and from agglo at the same break point;
+    written as the one fix ``wall{k}``, else ``wall{k}_{group}``). A plane along x, y or z is
+    ``fix wall/gran ... {x,y,z}plane`` (particles on the normal's side): LAMMPS 2025's
+    ``fix wall/gran/region`` loses JKR's hysteresis (it lets go of the sphere where the surfaces part, not
+    at the pull-off distance: with damping off a 1 um sphere leaves the plate's steel at 0.3 m/s with e_n 1.000, against 0.959 from fix wall/gran and from agglo at the same break point;
     benchmarks/lammps_wall_impacts.py, tests/test_lammps.py). The reason, in LAMMPS's source: the region fix
     searches contacts within radius + pulloff_distance(radius, 0), and the JKR pull-off distance of
     R* = r*0/(r+0) = 0 is 0. So only the walls fix wall/gran cannot place (tilted planes, cylinders; its
@@ -422,9 +423,9 @@ def export(scene, out, version=None):
     if T > MAX_TYPES:
         raise InputError(f"materials: {len(present)} particle materials need {T} atom types with a group "
                          f"each, more than LAMMPS's 32 groups allow (at most {MAX_TYPES} particle materials)")
+    typ = all_type[:len(r)]
     # the largest radius of each type among the initial particles (the sources' overlap test adds theirs)
     type_rmax = {int(t): float(r[typ == t].max()) for t in np.unique(typ)}
-    typ = all_type[:len(r)]
     src_type = {(d[4], d[5]): int(t) for d, t in zip(src, all_type[len(r):])}
     if version == "2021" and any(scene.materials[k].gamma > 0 for k in scene.wall_mats):
         raise InputError("walls with adhesion (gamma > 0) on LAMMPS 2021: its fix wall/gran jkr returns NaN at "
@@ -498,9 +499,9 @@ def export(scene, out, version=None):
     if scene.sources:
         differ.append(f"{len(scene.sources)} source(s): agglo's sizes and entry steps; positions are LAMMPS's own "
                       "uniform draws in the region (create_atoms random, redrawn up to 50 times while within " + (
-                          "r + r_max,t of a type-t centre, r_max,t that type's largest radius: delete_atoms overlap per "
-                          "type group in an input loop; at most 8 % beyond agglo's r + r_j" if T > 1 and version == "2025"
-                          else "r + r_max of a centre" + (": with a size spread more than agglo's r + r_j, so fewer "
+                          "r + r_max,t of a type-t centre, r_max,t that type's largest radius: delete_atoms "
+                          "overlap per type group in an input loop; at most 8 % beyond agglo's r + r_j"
+                          if T > 1 and version == "2025" else "r + r_max of a centre" + (": with a size spread more than agglo's r + r_j, so fewer "
                                                           "close pairs" if T > 1 else "")) +
                       "; agglo redraws overlapping spheres, 50 tries): " +
                       ("other points" if T > 1 and version == "2021" else "the same distribution, other points") + "; "
@@ -683,8 +684,11 @@ def _run_lines(scene, ins, steps, src_type, T, groups=None, type_rmax=(), versio
             # the diameter before any delete_atoms: LAMMPS sizes its neighbour lists by the largest radius,
             # and a new atom's default diameter is 1 (m)
             size = f"set             group new diameter {2 * r:.17g}"
-            drop = [f"delete_atoms    overlap {r + rmax:.17g} new all compress no"] if not groups or version == "2021" else \
-                [f"delete_atoms    overlap {r + placed[t]:.17g} new {groups[t - 1]} compress no" for t in sorted(placed)]
+            if not groups or version == "2021":
+                drop = [f"delete_atoms    overlap {r + rmax:.17g} new all compress no"]
+            else:
+                drop = [f"delete_atoms    overlap {r + placed[t]:.17g} new {groups[t - 1]} compress no"
+                        for t in sorted(placed)]
             t_new = src_type[s, k]
             placed[t_new] = max(placed.get(t_new, 0.0), r)
             if version == "2021":
