@@ -31,6 +31,7 @@ from .reorder import renumber
 from .state import (NREL, NSLIP, NTOT, TOT_HYST, TOT_IN, TOT_OUT, TOT_ROLL, TOT_SLIDE, TOT_SPRING, TOT_STIFF,
                     TOT_TWIST, TRAV_REBUILD, W_BODY, Field, Pairs, Particles, Tallies, Walls)
 from .threads import ThreadChooser
+from .walls import REGION_WALL_MODES, lammps_region_wall
 
 
 SERIAL_BELOW = 4000     # live particles below which one thread is faster than two (measured here: 3000 vs 6000)
@@ -40,13 +41,21 @@ class System:
     """All arrays of a many-body run, in the named containers of agglo/state.py, plus the compiled kernel of
     its scene's pieces: ``particles`` (Particles), ``pair_list`` (Pairs), ``wall_contacts`` (Walls),
     ``tallies`` (Tallies), ``field`` (Field). The arrays are also readable under their flat names
-    (:data:`VIEWS`: ``s.x``, ``s.ph`` = ``s.pair_list.h``, ``s.wh`` = ``s.wall_contacts.h``, ...)."""
+    (:data:`VIEWS`: ``s.x``, ``s.ph`` = ``s.pair_list.h``, ``s.wh`` = ``s.wall_contacts.h``, ...).
+
+    ``region_walls = "lammps2025"``: the walls LAMMPS can take only as fix wall/gran/region
+    (:func:`agglo.walls.lammps_region_wall`: cylinders, tilted planes) break their bonds at zero overlap, as
+    LAMMPS 22 Jul 2025's region walls do (templates/many.py break_at_zero_overlap); "agglo" (default): at
+    break_at, as every contact."""
 
     def __init__(self, capacity, materials, box_lo, box_hi, periodic, walls=(), wall_materials=(),
                  sel=None, flow=None, flow_params=(), grid=None, gravity=None, gas=None, brownian=False,
-                 finite_re=False, break_at="overlap", damping_mass="effective", dt=1e-9, skin=None, seed=0):
+                 finite_re=False, break_at="overlap", damping_mass="effective", region_walls="agglo", dt=1e-9,
+                 skin=None, seed=0):
         from .contact import DEFAULT_SELECTION
         from .kernels import generate
+        if region_walls not in REGION_WALL_MODES:
+            raise ValueError(f"region_walls {region_walls!r} is not one of {', '.join(REGION_WALL_MODES)}")
         self.N = int(capacity)
         lo = np.asarray(box_lo, float)
         hi = np.asarray(box_hi, float)
@@ -54,12 +63,14 @@ class System:
         wgeom = np.array(walls, dtype=np.float64).reshape(-1, 8)
         self.sel = dict(sel or DEFAULT_SELECTION)
         self.pieces = dict(walls=len(wgeom) > 0, gravity=gravity is not None, drag=flow is not None,
-                           brownian=bool(brownian), finite_re=bool(finite_re and flow is not None))
+                           brownian=bool(brownian), finite_re=bool(finite_re and flow is not None),
+                           lammps_region_walls=region_walls == "lammps2025" and any(map(lammps_region_wall, wgeom)))
         self.kernel = generate(
             "many", self.sel, functions={"flow": FLOWS[flow or "uniform"]},
             HAS_WALLS=self.pieces["walls"], HAS_GRAVITY=self.pieces["gravity"], HAS_DRAG=self.pieces["drag"],
             HAS_BROWNIAN=self.pieces["brownian"], FINITE_RE=self.pieces["finite_re"],
             HAS_BODY=self.pieces["gravity"] or self.pieces["drag"] or self.pieces["brownian"],
+            LAMMPS_REGION_WALLS=self.pieces["lammps_region_walls"],
             BREAK_OVERLAP=break_at == "overlap", DAMP_FACTOR=math.sqrt(2.0) if damping_mass == "particle" else 1.0)
         self.flow = flow
         self.field = Field(

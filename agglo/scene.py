@@ -8,8 +8,10 @@ Sections and keys (SI units; every key is checked, unknown keys are refused)::
     [domain]   lo, hi (3-vectors), periodic (3 booleans), outflow (remove particles leaving a
                non-periodic face; default true)
     [models]   damping, sliding, rolling, twisting ("viscous"/"spring" or "none"), break_at, damping_mass,
-               collisions ("dem": the full contact model, default; "criterion": the fitted criterion as an
-               event model, criteria.collisions)
+               region_walls ("agglo", default: every wall breaks at break_at; "lammps2025": cylinders and
+               tilted planes break at zero overlap, as LAMMPS 2025's fix wall/gran/region, see
+               agglo.walls.lammps_region_wall), collisions ("dem": the full contact model, default;
+               "criterion": the fitted criterion as an event model, criteria.collisions)
     [[materials]]  name, E, nu, rho, gamma, e0, mu, xi_crit (defaults: agglo.Material())
     [[particles]]  file (npz with x, v, radius[, density]) | positions, radius (one or per particle),
                    velocity (one or per particle); material, density
@@ -81,7 +83,7 @@ def _schema():
     return {
         "scene": {"name", "dt", "steps_per_period", "seed"},
         "domain": {"lo", "hi", "periodic", "outflow"},
-        "models": set(REGISTRY) | {"break_at", "damping_mass", "collisions"},
+        "models": set(REGISTRY) | {"break_at", "damping_mass", "region_walls", "collisions"},
         "materials": {"name", "E", "nu", "rho", "gamma", "e0", "mu", "xi_crit"},
         "particles": {"file", "positions", "radius", "velocity", "material", "density"},
         "sources": {"region", "rate", "count", "start", "size", "velocity", "material"},
@@ -313,6 +315,7 @@ class Scene:
 
     def _parse_models(self, models):
         from .contact import BREAK_MODES, DAMPING_MASS, DEFAULT_SELECTION, REGISTRY
+        from .walls import REGION_WALL_MODES
         self.sel = dict(DEFAULT_SELECTION)
         for slot in REGISTRY:
             if slot in models:
@@ -321,6 +324,7 @@ class Scene:
         self.damping_mass = self.choice("models.damping_mass", models.get("damping_mass", "effective"),
                                         DAMPING_MASS)
         self.collisions = self.choice("models.collisions", models.get("collisions", "dem"), COLLISION_MODELS)
+        self.region_walls = self.choice("models.region_walls", models.get("region_walls", "agglo"), REGION_WALL_MODES)
 
     def _parse_materials(self, d):
         from .materials import RANGES, Material
@@ -610,7 +614,8 @@ class Scene:
         return dict(
             materials=[m.as_dict() for m in self.materials],
             walls=dict(rows=np.asarray(self.walls, float).tolist(), materials=list(self.wall_mats)),
-            models=dict(self.sel, break_at=self.break_at, damping_mass=self.damping_mass),
+            models=dict(self.sel, break_at=self.break_at, damping_mass=self.damping_mass,
+                        **({} if self.region_walls == "agglo" else dict(region_walls=self.region_walls))),
             domain=dict(lo=self.lo.tolist(), hi=self.hi.tolist(), periodic=self.periodic.tolist(),
                         outflow=self.outflow),
             gravity=None if self.gravity is None else self.gravity.tolist(),
@@ -681,7 +686,7 @@ class Scene:
         sysm = System(self.capacity, self.materials, self.lo, self.hi, self.periodic, self.walls, self.wall_mats,
                       sel=self.sel, flow=self.flow, flow_params=self.flow_params, grid=self.grid, gravity=self.gravity,
                       gas=self.gas, brownian=self.brownian, finite_re=self.finite_re, break_at=self.break_at,
-                      damping_mass=self.damping_mass, dt=dt, seed=self.seed)
+                      damping_mass=self.damping_mass, region_walls=self.region_walls, dt=dt, seed=self.seed)
         for k, p in enumerate(self.particles):
             try:
                 sysm.add(p["x"], p["v"], p["r"], p["rho"], p["mat"])

@@ -67,3 +67,22 @@ def box(lo, hi):
         out.append(plane(lo, e))
         out.append(plane(hi, -e))
     return out
+
+
+REGION_WALL_MODES = ("agglo", "lammps2025")     # [models] region_walls: see lammps_region_wall
+
+
+def lammps_region_wall(wg):
+    """Whether LAMMPS can place wall row ``wg`` only as ``fix wall/gran/region``: a cylinder (fix wall/gran's
+    zcylinder holds spheres inside it), or a plane whose normal is not along x, y or z (|n_k| within 1e-12 of
+    1); an axis-aligned plane is ``fix wall/gran {x,y,z}plane``. The one rule of the exporter
+    (coupling.lammps.wall_lines) and of the engine's ``region_walls = "lammps2025"`` mode, which mirrors LAMMPS
+    22 Jul 2025's region walls: fix_wall_gran_region.cpp searches a sphere's contacts within
+    radius + pulloff_distance(radius, 0), and GranSubModNormalJKR::pulloff_distance(radi, radj) is 0 for
+    radi radj/(radi + radj) = 0, so such a contact ends at zero overlap (no JKR neck, no hysteresis)."""
+    if wg[0] != PLANE:
+        return True
+    return abs(max(abs(wg[4]), abs(wg[5]), abs(wg[6])) - 1.0) > 1e-12
+
+
+lammps_region_wall_nb = hot(lammps_region_wall)     # the same rule, for the many-body kernel

@@ -140,11 +140,13 @@ ASH = dict(name="ash", E=1e10, gamma=0.015)     # examples/fibre_deposition.toml
 RC = 5e-6                                       # the fibre's radius
 
 
-def fibre_impact_scene(v, r=0.8e-6, damping=True, source="f.toml", steps=60000, wall="cylinder", theta=0.0):
+def fibre_impact_scene(v, r=0.8e-6, damping=True, source="f.toml", steps=60000, wall="cylinder", theta=0.0,
+                       region_walls="agglo"):
     """One ash sphere of radius r 2 nm off the fibre (a cylinder of ash, radius 5 um, along z; or wall =
     "plane": the plane x = -5 um tangent to the fibre's front, normal -x) moving at it at speed v along +x,
     head-on or (cylinder) with its centre's path offset in y so it meets the surface theta degrees from the
-    normal; break at the force minimum; no flow; steps of the scene's dt."""
+    normal; break at the force minimum; no flow; steps of the scene's dt. ``region_walls``: the scene's
+    [models] region_walls ("lammps2025": agglo lets go of the cylinder at zero overlap, as LAMMPS 2025)."""
     from agglo.scene import Scene
     y0 = (RC + r) * math.sin(math.radians(theta))
     x0 = -(math.sqrt((RC + r) ** 2 - y0 * y0) + 2e-9)
@@ -154,7 +156,8 @@ def fibre_impact_scene(v, r=0.8e-6, damping=True, source="f.toml", steps=60000, 
     d = {"scene": {"name": "f"}, "domain": {"lo": [-2e-5, -2e-5, 0], "hi": [2e-5, 2e-5, 1e-5],
                                            "periodic": [False, True, True], "outflow": False},
          "materials": [ASH], "walls": [w],
-         "particles": [p], "models": {"break_at": "pulloff_force", "damping": "viscous" if damping else "none"},
+         "particles": [p], "models": {"break_at": "pulloff_force", "damping": "viscous" if damping else "none",
+                                      "region_walls": region_walls},
          "output": {"every": steps, "vtk": False, "png": False}, "stop": {"steps": steps}}
     return Scene(d, source=source)
 
@@ -166,24 +169,25 @@ def _fibre_outcome(x, vx, v, r, wall):
     return -vx / v, bool(gap < 5e-9)
 
 
-def fibre_impact_agglo(folder, v, r=0.8e-6, damping=True, wall="cylinder", theta=0.0):
+def fibre_impact_agglo(folder, v, r=0.8e-6, damping=True, wall="cylinder", theta=0.0, region_walls="agglo"):
     """(e_n, stuck) of agglo's many-body engine (agglo.run.Runner) for the fibre impact."""
     from agglo.run import Runner
-    run = Runner(fibre_impact_scene(v, r, damping, os.path.join(folder, "f.toml"), wall=wall, theta=theta),
-                 os.path.join(folder, "agglo"), progress=False)
+    run = Runner(fibre_impact_scene(v, r, damping, os.path.join(folder, "f.toml"), wall=wall, theta=theta,
+                                    region_walls=region_walls), os.path.join(folder, "agglo"), progress=False)
     run.run()
     fr = run.series[-1]
     return _fibre_outcome(fr["x"][0], fr["v"][0][0], v, r, wall)
 
 
-def fibre_impact_lammps(folder, lmp, v, r=0.8e-6, damping=True, ranks=1, wall="cylinder", theta=0.0):
+def fibre_impact_lammps(folder, lmp, v, r=0.8e-6, damping=True, ranks=1, wall="cylinder", theta=0.0,
+                        region_walls="agglo"):
     """(e_n, stuck) of the exported fibre impact run by LAMMPS 2025 (the cylinder as fix wall/gran/region, the
-    plane as fix wall/gran xplane)."""
+    plane as fix wall/gran xplane); ``region_walls`` changes the deck's comment text only."""
     from coupling.lammps import export
     from coupling.lammps_import import read_dump
     out = os.path.join(folder, "lmp")
-    export(fibre_impact_scene(v, r, damping, os.path.join(folder, "f.toml"), wall=wall, theta=theta), out,
-           version="2025")
+    export(fibre_impact_scene(v, r, damping, os.path.join(folder, "f.toml"), wall=wall, theta=theta,
+                              region_walls=region_walls), out, version="2025")
     run_exported(out, lmp, ranks)
     fr = read_dump(os.path.join(out, "dump.agglo"))[-1][1]
     return _fibre_outcome([fr["x"][0], fr["y"][0]], fr["vx"][0], v, r, wall)
@@ -281,20 +285,40 @@ def sticking_speeds(radii=(0.5e-6, 0.65e-6, 0.8e-6, 1.0e-6, 1.2e-6), lo=0.05, hi
     import agglo
     ash = agglo.Material(E=ASH["E"], gamma=ASH["gamma"])
     lmp = lmp_of("2025")
-
-    def bisect(sticks):
-        a, b = lo, hi
-        for _ in range(iters):
-            m = 0.5 * (a + b)
-            a, b = (m, b) if sticks(m) else (a, m)
-        return a, b
     print(f"{'r um':>5} {'agglo V_stick m/s':>18} {'LAMMPS 2025':>14}", flush=True)
     for r in radii:
         ag = bisect(lambda v: agglo.collide(r1=r, r2="wall", material=ash, wall_material=ash, v=v, theta=0,
-                                            break_at="pulloff_force").outcome != "rebound")
+                                            break_at="pulloff_force").outcome != "rebound", lo, hi, iters)
 
         def lm(v):
             with tempfile.TemporaryDirectory() as tmp:
                 return fibre_impact_lammps(tmp, lmp, v, r, wall="plane")[1]
-        lb = bisect(lm)
+        lb = bisect(lm, lo, hi, iters)
         print(f"{r * 1e6:5.2f} {ag[0]:8.3f}-{ag[1]:.3f} {lb[0]:8.3f}-{lb[1]:.3f}", flush=True)
+
+
+def bisect(sticks, lo, hi, iters):
+    """(a, b): the bracket of the sticking speed after ``iters`` halvings of [lo, hi], ``sticks(v)`` True
+    below it (a sticks, b rebounds if the outcome changes once in the interval)."""
+    a, b = lo, hi
+    for _ in range(iters):
+        m = 0.5 * (a + b)
+        a, b = (m, b) if sticks(m) else (a, m)
+    return a, b
+
+
+def fibre_sticking_speeds(folder, lmp, r=0.8e-6, lo=0.1, hi=0.4, iters=6, region_walls="agglo"):
+    """Head-on sticking speed of an ash sphere of radius r on the fibre (cylinder) by bisection in [lo, hi]:
+    (agglo's bracket, LAMMPS 2025's bracket) in m/s, agglo's many-body engine with the scene's [models]
+    region_walls against the exported deck (fix wall/gran/region).
+
+        python -c "import sys; sys.path.insert(0, 'benchmarks'); import lammps_wall_impacts as W; \\
+            print(W.fibre_sticking_speeds('/tmp', W.lmp_of('2025'), region_walls='lammps2025'))"
+    """
+    def run(fn):
+        def sticks(v):
+            with tempfile.TemporaryDirectory(dir=folder) as tmp:
+                return fn(tmp, v)[1]
+        return bisect(sticks, lo, hi, iters)
+    return (run(lambda tmp, v: fibre_impact_agglo(tmp, v, r, region_walls=region_walls)),
+            run(lambda tmp, v: fibre_impact_lammps(tmp, lmp, v, r, region_walls=region_walls)))

@@ -47,7 +47,8 @@ Damping (agglo: ``eta_N = alpha(e0) sqrt(m k_N)``, ``k_N = 4/3 E* a``, Tsuji et 
 - walls: ``fix wall/gran`` (planes along x, y, z) or ``fix wall/gran/region`` (tilted planes, cylinders; in
   2025 it loses JKR's hysteresis, see :func:`wall_lines`: exported with a WARNING first among the differences,
   not refused, since the deck runs and everything else in it holds; the fibre's sticking speed is then
-  0.185-0.20 m/s against agglo's 0.25-0.30), one fix per wall and type (group ``t{type}``, which source
+  0.185-0.20 m/s against agglo's 0.25-0.30; with ``[models] region_walls = "lammps2025"`` agglo mirrors it,
+  breaking those walls' bonds at zero overlap, and the deck states the match instead), one fix per wall and type (group ``t{type}``, which source
   particles join when typed; the one fix ``wall{k}`` on ``all`` when there is one type), each with the
   type's material against the wall's, matched at the class radius. LAMMPS 2021's JKR wall returns NaN
   at the first touch (one sphere at 1 m/s on a plane), so adhesive walls are refused for 2021.
@@ -103,6 +104,7 @@ import subprocess
 import numpy as np
 
 from agglo.errors import InputError
+from agglo.walls import lammps_region_wall
 
 GENERATIONS = {"2021": "LAMMPS 29 Sep 2021 (before the granular refactor)",
                "2025": "LAMMPS 22 Jul 2025 (granular sub-model classes; any release from 2023 on)"}
@@ -271,19 +273,20 @@ def wall_lines(k, w, models):
     benchmarks/lammps_wall_impacts.py, tests/test_lammps.py). The reason, in LAMMPS's source: the region fix
     searches contacts within radius + pulloff_distance(radius, 0), and the JKR pull-off distance of
     R* = r*0/(r+0) = 0 is 0. So only the walls fix wall/gran cannot place (tilted planes, cylinders; its
-    zcylinder holds spheres inside) use a region. Returns (lines, True if a region wall)."""
+    zcylinder holds spheres inside) use a region (the rule: :func:`agglo.walls.lammps_region_wall`, which the
+    scene key ``[models] region_walls = "lammps2025"`` shares to mirror the region walls in agglo). Returns
+    (lines, True if a region wall)."""
     kind, p, n, R = int(w[0]), w[1:4], w[4:7], w[7]
     ax = int(np.argmax(np.abs(n)))
-    along = abs(abs(n[ax]) - 1) <= 1e-12
     fid = (lambda g: f"wall{k}") if len(models) == 1 else (lambda g: f"wall{k}_{g}")
-    if kind == 0 and along:
+    if not lammps_region_wall(w):
         lo, hi = (f"{p[ax]:.17g}", "NULL") if n[ax] > 0 else ("NULL", f"{p[ax]:.17g}")
         return [f"fix             {fid(g)} {g} wall/gran granular {m} {'xyz'[ax]}plane {lo} {hi}"
                 for g, m in models], False
     if kind == 0:
         reg = f"region wall{k} plane {p[0]:.17g} {p[1]:.17g} {p[2]:.17g} {n[0]:.17g} {n[1]:.17g} {n[2]:.17g}"
     else:
-        if not along:
+        if abs(abs(n[ax]) - 1) > 1e-12:
             raise InputError(f"walls: cylinder axis {n.tolist()} is not along x, y or z; LAMMPS regions need that")
         c = [p[i] for i in range(3) if i != ax]
         reg = f"region wall{k} cylinder {'xyz'[ax]} {c[0]:.17g} {c[1]:.17g} {R:.17g} INF INF side out"
@@ -483,15 +486,21 @@ def export(scene, out, version=None):
                       "written so E*, gamma, e0, mu and xi_crit equal agglo's particle-wall pair for the type's "
                       "material (G* follows LAMMPS's rule)")
     region_walls = [k for k, w in enumerate(np.asarray(scene.walls, float).reshape(-1, 8))
-                    if wall_lines(k, w, [("all", "")])[1] and scene.materials[scene.wall_mats[k]].gamma > 0]
-    if version == "2025" and region_walls:
+                    if lammps_region_wall(w) and scene.materials[scene.wall_mats[k]].gamma > 0]
+    if version == "2025" and region_walls and scene.region_walls == "lammps2025":
+        differ.insert(0, f"wall(s) {region_walls} (tilted plane or cylinder): fix wall/gran/region, which in LAMMPS "
+                      "2025 lets the sphere go at zero overlap (no JKR neck, no hysteresis: it searches contacts "
+                      "within r + pulloff_distance(r, 0) = r); this scene's [models] region_walls = \"lammps2025\" "
+                      "makes agglo break these walls' bonds at zero overlap too (matched)")
+    elif version == "2025" and region_walls:
         differ.insert(0, f"WARNING: wall(s) {region_walls} (tilted plane or cylinder) need fix wall/gran/region, which "
                       "in LAMMPS 2025 loses JKR's hysteresis (it searches contacts within r + pulloff_distance(r, 0) "
                       "= r: the sphere is let go where the surfaces part, not at the pull-off distance). Measured on the fibre scene's cylinder (0.8 um ash head-on, break "
                       "at F_min): undamped e_n 1.004 against agglo's 0.954 at 0.3 m/s; damped, LAMMPS rebounds at "
                       "0.20-0.25 m/s (e_n 0.16-0.35) where agglo sticks (sticking speed 0.185-0.20 m/s against "
                       "0.25-0.30): spheres near the sticking speed rebound from such walls in LAMMPS and stick in agglo "
-                      "(no valid mapping; axis-aligned planes use fix wall/gran, which keeps it)")
+                      "(no LAMMPS setting keeps it; axis-aligned planes use fix wall/gran, which does; set [models] "
+                      "region_walls = \"lammps2025\" for agglo to break these walls at zero overlap too)")
     if scene.flow is not None:
         differ.append("drag: evaluated with LAMMPS's half-step velocity each step (explicit)")
     if scene.brownian:

@@ -1,7 +1,8 @@
 """TEMPLATE of the many-body step (see agglo/engine.py for the method). agglo.kernels.generate() replaces
 the ``BOUND_BY_GENERATOR`` import with the bindings of ``law`` (the composed contact law, templates/law.py),
 ``flow`` (the selected flow; a stub when there is no fluid) and the compile-time constants HAS_WALLS,
-HAS_GRAVITY, HAS_DRAG, HAS_BROWNIAN, HAS_BODY (any of the three), FINITE_RE, BREAK_OVERLAP, DAMP_FACTOR. A
+HAS_GRAVITY, HAS_DRAG, HAS_BROWNIAN, HAS_BODY (any of the three), FINITE_RE, BREAK_OVERLAP, DAMP_FACTOR,
+LAMMPS_REGION_WALLS (scene key models.region_walls = "lammps2025" and a wall LAMMPS takes as a region). A
 piece that is off is a False constant, so numba removes its code: it costs nothing.
 
 State: the named containers of agglo/state.py, as arguments ``P`` (Particles), ``C`` (Pairs), ``W``
@@ -18,7 +19,7 @@ from numba import njit, prange
 from agglo.jit import hot, hot_layout
 
 from BOUND_BY_GENERATOR import (BREAK_OVERLAP, DAMP_FACTOR, FINITE_RE, HAS_BODY, HAS_BROWNIAN, HAS_DRAG, HAS_GRAVITY,
-                                HAS_WALLS, flow, law)
+                                HAS_WALLS, LAMMPS_REGION_WALLS, flow, law)
 from agglo.contact import layout as L
 from agglo.contact.damping import alpha_of_e as _alpha_py
 from agglo.contact.params import fill_params as _fill_py
@@ -29,7 +30,7 @@ from agglo.materials import effective_pair as _eff_py
 from agglo.partition import PB, min_image
 from agglo.state import (GAS_MFP, GAS_MU, GAS_RHO, GAS_T, R_HYST, R_SPRING, S_ROLL, S_SLIDE, S_STIFF, S_TWIST,
                          TRAV_BOUND, TRAV_REBUILD, W_BODY)
-from agglo.walls import CYLINDER, wall_contact, wall_gap
+from agglo.walls import CYLINDER, lammps_region_wall_nb, wall_contact, wall_gap
 
 fill_params = hot_layout(_fill_py)      # reads the layout: see agglo.jit
 effective_pair = hot(_eff_py)
@@ -49,6 +50,17 @@ def form_contact(p, h, g, r1, m1, r2, m2, wall_radius):
     g[:] = 0.0
     h[L.H_BOND] = 1.0
     h[L.H_A] = p[L.P_ATOUCH]
+
+
+@hot
+def break_at_zero_overlap(p):
+    """A wall contact as LAMMPS 22 Jul 2025's fix wall/gran/region has it (agglo.walls.lammps_region_wall: the
+    fix searches contacts within radius + GranSubModNormalJKR::pulloff_distance(radius, 0) = radius): the bond
+    ends where the surfaces part, delta_break = 0, at a_break = a_touch (delta(a_touch) = 0), where the
+    stored energy U(a_touch) = 0 (U_break = 0): no neck, and no hysteresis beyond the step's overshoot."""
+    p[L.P_DBREAK] = 0.0
+    p[L.P_ABREAK] = p[L.P_ATOUCH]
+    p[L.P_UBREAK] = 0.0
 
 
 @hot
@@ -249,6 +261,9 @@ def particle_pass(P, C, W, dbuf, E, step, dt, kick, drift, power):
                         if delta < 0.0:
                             continue
                         form_contact(p, hh, g, r[i], mp[mat[i]], math.inf, mp[wmat[s]], rc)
+                        if LAMMPS_REGION_WALLS:
+                            if lammps_region_wall_nb(wgeom[s]):
+                                break_at_zero_overlap(p)
                         new = True
                     ai = wall_arm(r[i], rc, delta)
                     vpi[0], vpi[1], vpi[2] = vp0, vp1, vp2
