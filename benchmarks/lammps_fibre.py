@@ -10,7 +10,9 @@ a difference of 0.05 would need to be resolved (two standard errors).
 The default, ``--variant plane``, is the comparison that should agree (:func:`plane_scene`: the fibre's
 particles onto an axis-aligned plane of its material, which LAMMPS takes as fix wall/gran with JKR's
 hysteresis); ``--variant fibre`` runs the fibre scene itself, whose cylinder LAMMPS 2025 can only take as
-fix wall/gran/region, which drops the hysteresis (benchmarks/lammps_wall_impacts.py, fibre impacts).
+fix wall/gran/region, which drops the hysteresis (benchmarks/lammps_wall_impacts.py, fibre impacts): agglo
+runs it with ``[models] region_walls = "lammps2025"``, which mirrors that (the cylinder's bonds break at zero
+overlap), so the rest of the export is what is compared.
 
 The LAMMPS binary is the one beside this Python (PyPI ``lammps``) unless --lmp is given; its ``mpiexec`` is the
 one in the same folder. ``--count`` changes the source's count (and shortens the run to the time the last
@@ -32,11 +34,13 @@ from lammps_wall_impacts import run_exported  # noqa: E402  (benchmarks/lammps_w
 SCENE = os.path.join(HERE, os.pardir, "examples", "fibre_deposition.toml")
 
 
-def compatible_scene(count=None, path=SCENE):
-    """The scene dict in the LAMMPS-compatible mode, with ``count`` source particles (None: the scene's)."""
+def compatible_scene(count=None, path=SCENE, region_walls="agglo"):
+    """The scene dict in the LAMMPS-compatible mode, with ``count`` source particles (None: the scene's) and
+    [models] region_walls = ``region_walls`` ("lammps2025": agglo lets go of the fibre at zero overlap, as
+    LAMMPS 2025's fix wall/gran/region; the deck is the same apart from its comment text)."""
     with open(path, "rb") as f:
         d = tomllib.load(f)
-    d.setdefault("models", {})["break_at"] = "pulloff_force"
+    d.setdefault("models", {}).update(break_at="pulloff_force", region_walls=region_walls)
     src = d["sources"][0]
     if count is not None:
         flight = d["stop"]["time"] - src["count"] / src["rate"]
@@ -114,7 +118,7 @@ def compare(count, out, ranks=2, lmp=None, variant="plane", sizes=None, entry=2.
     if variant == "plane":
         d = plane_scene(count or 800, sizes, entry=entry)
     else:
-        d = compatible_scene(count)
+        d = compatible_scene(count, region_walls="lammps2025")
         if sizes == "mono":
             d["sources"][0]["size"] = {"dist": "mono", "radius": d["sources"][0]["size"]["median"]}
     a = run_agglo(d, os.path.join(out, "agglo"))

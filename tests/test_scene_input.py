@@ -176,6 +176,8 @@ CASES = [
     ([(("output", "vtk"), 1)], "output.vtk", "true or false"),
     ([(("models", "rolling"), "sticky")], "models.rolling", "choose"),
     ([(("models", "break_at"), 3)], "models.break_at", "choose"),
+    ([(("models", "region_walls"), "lammps2021")], "models.region_walls", "'lammps2021': choose agglo, lammps2025"),
+    ([(("models", "region_walls"), True)], "models.region_walls", "choose agglo, lammps2025"),
     ([(("models", "normal"), "hertz")], "models.normal", "choose"),
 ]
 
@@ -308,6 +310,7 @@ SMALL = {"domain": {"lo": [0.0, 0.0, 0.0], "hi": [1e-4, 1e-4, 1e-4], "periodic":
     ("1e8 particles", {"sources": [{"region": {"lo": [1e-5] * 3, "hi": [9e-5] * 3}, "rate": 1e9, "count": 10 ** 8,
                                     "size": {"radius": 1e-6}}], "walls": [
         {"type": "plane", "point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}]}, "sources[0].count"),
+    ("region walls", {"models": {"region_walls": "lammps"}}, "models.region_walls"),
     ("string dt", {"scene": {"dt": "1e-9"}}, "scene.dt"),
     ("dt above the contact period", {"scene": {"dt": 1e-6}}, "scene.dt"),
     ("huge time", {"scene": {"dt": 1e-9}, "stop": {"time": 1e300}}, "stop.time"),

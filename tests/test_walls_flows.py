@@ -214,3 +214,66 @@ def test_schiller_naumann_drag_against_solve_ivp():
         stokes = U * (1 - math.exp(-s.time / tau))
         assert s.v[0, 0] == pytest.approx(ref, rel=5e-5)          # 1e-5 seen at dt = tau/400
         assert abs(ref - stokes) > 0.05 * U               # finite-Re drag differs from Stokes here
+
+
+# ------------------------------------------------------------ region_walls = "lammps2025" (LAMMPS 2025's region walls)
+ASH = agglo.Material(E=1e10, gamma=0.015)      # examples/fibre_deposition.toml's ash
+
+
+def lammps_region_system(n, walls, dt=2e-11):
+    sel = dict(agglo.contact.DEFAULT_SELECTION, damping="none")
+    return System(n, [ASH], [-1e-4] * 3, [1e-4] * 3, [False] * 3, walls=walls, wall_materials=[0] * len(walls),
+                  sel=sel, break_at="pulloff_force", region_walls="lammps2025", dt=dt)
+
+
+def test_lammps2025_region_walls_let_go_at_zero_overlap_and_planes_along_an_axis_keep_the_neck():
+    """With region_walls = "lammps2025" a cylinder's bond ends at the first step whose overlap is <= 0 (LAMMPS
+    2025's fix wall/gran/region), while an axis-aligned plane (fix wall/gran in LAMMPS) in the same run still
+    holds to the force minimum, -0.4807 delta_C (break_at = "pulloff_force"). Two 0.8 um ash spheres at 0.3 m/s,
+    undamped, one at the 5 um fibre and one at the plane x = 40 um; the overlaps are recomputed here from the
+    geometry, the break point from the JKR scales written out here."""
+    r, Rc, v = 0.8e-6, 5e-6, 0.3
+    s = lammps_region_system(2, [W.cylinder([0, 0, 0], [0, 0, 1], Rc), W.plane([40e-6, 0, 0], [-1, 0, 0])])
+    assert s.pieces["lammps_region_walls"]
+    s.add([[-(Rc + r + 2e-9), 0, 0], [40e-6 - r - 2e-9, 0, 0]], [[v, 0, 0], [v, 0, 0]], [r, r], ASH.rho)
+    overlap = lambda: (r + Rc - math.hypot(*s.x[0, :2]), s.x[1, 0] + r - 40e-6)
+    last = [None, None]             # (overlap at the last bonded step, at the release step) per sphere
+    was = [False, False]
+    for _ in range(3000):
+        s.run(1)
+        d = overlap()
+        for k in (0, 1):
+            now = s.wh[k, k, 0] > 0
+            if was[k] and not now and last[k] is not None and len(last[k]) == 1:
+                last[k].append(d[k])
+            elif now:
+                last[k] = [d[k]]
+            was[k] = now
+    assert all(x is not None and len(x) == 2 for x in last), last
+    step = v * s.dt
+    assert last[0][0] > 0 >= last[0][1] > -1.5 * step        # the cylinder: let go where the surfaces part
+    E_eff = ASH.E / (2 * (1 - ASH.nu ** 2))                  # ash on ash
+    a0 = (9 * math.pi * ASH.gamma * r ** 2 / E_eff) ** (1 / 3)
+    dC = a0 ** 2 / (2 * 6 ** (1 / 3) * r)
+    assert last[1][0] > -0.4807 * dC >= last[1][1] > -0.4807 * dC - 1.5 * step      # the plane: the neck holds
+    assert -s.v[0, 0] / v > 0.99 and -s.v[1, 0] / v < 0.97   # no hysteresis loss on the cylinder; on the plane
+
+
+@pytest.mark.parametrize("dt", [2e-11, 1e-11])
+def test_lammps2025_region_wall_impact_closes_the_energy_budget(dt):
+    """The energy budget of a 0.8 um ash sphere's undamped head-on impact on the fibre with region_walls =
+    "lammps2025": the adhesion hysteresis left at the zero-overlap break is at most two steps' work of the
+    touch force, 2 (8/9) F_C v dt (formed up to one step late, released up to one step late), where the
+    default break at the force minimum leaves U_break, 8.6 % of the impact energy (1.52 and 1.15 (8/9) F_C v dt
+    measured here); the closure error is the integration error of the touch force switched on within a step,
+    (8/9) F_C v dt (1.0003 and 1.0007 of it measured at dt and dt/2: first order in dt; the default mode's
+    impact has the same, 0.0022 of the impact energy at 2e-11 s)."""
+    r, Rc, v = 0.8e-6, 5e-6, 0.3
+    s = lammps_region_system(1, [W.cylinder([0, 0, 0], [0, 0, 1], Rc)], dt)
+    s.add([-(Rc + r + 2e-9), 0, 0], [v, 0, 0], r, ASH.rho)
+    s.run(int(round(8e-7 / dt)))
+    assert s.wh[0, 0, 0] == 0
+    E = s.energy()
+    Fv = 8 / 9 * 3 * math.pi * ASH.gamma * (r * Rc / (r + Rc)) * v * dt      # touch force times one step's path
+    assert 0 <= E["dissipated"]["adhesion_hysteresis"] <= 2 * Fv, (E, Fv)
+    assert abs(E["closure_error_J"]) < 1.1 * Fv, (E, Fv)     # 1.0003 and 1.0007 Fv measured: first order
