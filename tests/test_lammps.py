@@ -528,6 +528,65 @@ def test_fibre_cylinder_impacts_lose_hysteresis_in_lammps_2025(tmp_path, capsys)
     assert abs(a2[0] - b2[0]) < 0.005 and a2[0] < 0.97
 
 
+def test_fibre_cylinder_impacts_agree_with_region_walls_lammps2025(tmp_path, capsys):
+    """With [models] region_walls = "lammps2025" agglo lets go of the fibre at zero overlap, as LAMMPS 2025's fix
+    wall/gran/region: one 0.8 um ash sphere head-on at the fibre, agglo's many-body engine against the exported
+    deck. Head-on sticking speeds (bisection in [0.1, 0.4] m/s, 6 halvings: brackets of 0.0047 m/s) within
+    0.012 m/s of each other (measured bracket midpoints 0.1820 against 0.1914), where with the option off
+    agglo's lies above LAMMPS's by more than 0.04 (measured 0.2523 against 0.1914; on the plane, which keeps the
+    hysteresis in both, docs/reports/lammps_fibre.txt's table agrees within one 0.009 bracket); damped e_n at 0.25-1 m/s with the plane's tolerance, -0.06 < LAMMPS -
+    agglo < 0.03 (the damper matched at a0: LAMMPS more damped above; measured 0.384/0.353, 0.436/0.433,
+    0.548/0.537, 0.617/0.577); undamped at 0.3 m/s both let go with no hysteresis loss, e_n within 0.015
+    (1.013/1.004; agglo's default keeps 0.954)."""
+    need("2025")
+    W = benchmark("lammps_wall_impacts")
+    lmp = LMP["2025"]
+    on = W.fibre_sticking_speeds(str(tmp_path), lmp, region_walls="lammps2025")
+    off = W.fibre_sticking_speeds(str(tmp_path), lmp)
+    rows = []
+    for v, damp in ((0.3, False), (0.25, True), (0.3, True), (0.5, True), (1.0, True)):
+        f = tmp_path / f"v{v}{damp}"
+        f.mkdir()
+        rows.append((v, damp, W.fibre_impact_agglo(str(f), v, damping=damp, region_walls="lammps2025"),
+                     W.fibre_impact_lammps(str(f), lmp, v, damping=damp, region_walls="lammps2025")))
+    mid = lambda b: 0.5 * (b[0] + b[1])
+    with capsys.disabled():
+        print(f"\n  0.8 um ash onto the fibre, region_walls lammps2025, agglo/LAMMPS 2025: sticking speed "
+              f"{mid(on[0]):.4f}/{mid(on[1]):.4f} m/s (option off: agglo {mid(off[0]):.4f}); " + "; ".join(
+                  f"{v} m/s{'' if d else ' undamped'} e_n {a[0]:.4f}/{b[0]:.4f}" for v, d, a, b in rows))
+    assert abs(mid(on[0]) - mid(on[1])) < 0.012, on
+    assert mid(off[0]) - mid(off[1]) > 0.04, off
+    for v, damp, a, b in rows:
+        assert not a[1] and not b[1], (v, damp, a, b)
+        if damp:
+            assert -0.06 < b[0] - a[0] < 0.03, (v, a, b)
+        else:
+            assert abs(a[0] - b[0]) < 0.015 and min(a[0], b[0]) > 0.99, (a, b)
+
+
+def test_region_walls_key_turns_the_warning_into_a_match(tmp_path):
+    """The exporter on the fibre impact scene: LAMMPS 2025 with region_walls = "agglo" puts the region-wall
+    WARNING first among the differences; with "lammps2025" a matched statement instead, and the deck's
+    commands are the same (comments apart); LAMMPS 2021 refuses the adhesive fibre either way."""
+    from coupling.lammps import export
+    from agglo.errors import InputError
+    W = benchmark("lammps_wall_impacts")
+    decks = {}
+    for rw in ("agglo", "lammps2025"):
+        out = tmp_path / rw
+        rep = export(W.fibre_impact_scene(0.3, source=str(tmp_path / "f.toml"), region_walls=rw), str(out),
+                     version="2025")
+        deck = (out / "in.agglo").read_text()
+        decks[rw] = [ln for ln in deck.splitlines() if not ln.startswith("#")]
+        head = [ln for ln in deck.splitlines() if ln.startswith("#   - ")][0]
+        assert head.startswith("#   - WARNING: wall(s) [0]") == (rw == "agglo"), head
+        assert ("(matched)" in head) == (rw == "lammps2025"), head
+        with pytest.raises(InputError):
+            export(W.fibre_impact_scene(0.3, source=str(tmp_path / "f.toml"), region_walls=rw),
+                   str(tmp_path / f"old{rw}"), version="2021")
+    assert decks["agglo"] == decks["lammps2025"]
+
+
 def test_fibre_plane_variant_capture_agrees_on_two_ranks(tmp_path, capsys):
     """The comparison that can agree (benchmarks/lammps_fibre.py plane_scene): the fibre scene's 0.8 um ash
     spheres at 0.22-0.34 m/s onto an axis-aligned plane of ash (fix wall/gran keeps JKR's hysteresis), 800 of
