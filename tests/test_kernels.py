@@ -10,7 +10,7 @@ from agglo.fluid import FLOWS
 from agglo.kernels import _PKG, TemplateError, kernel_key, kernel_sources, module_source, template_text
 
 MANY = dict(HAS_WALLS=True, HAS_GRAVITY=False, HAS_DRAG=True, HAS_BROWNIAN=False, FINITE_RE=False, HAS_BODY=True,
-            BREAK_OVERLAP=True, DAMP_FACTOR=1.0)
+            BREAK_OVERLAP=True, DAMP_FACTOR=1.0, LAMMPS_REGION_WALLS=False)
 
 
 def plant(tmp_path, text):
