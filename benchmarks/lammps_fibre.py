@@ -109,9 +109,10 @@ def run_lammps(d, folder, run, ranks, lmp):
 
 def compare(count, out, ranks=2, lmp=None, variant="plane", sizes=None, entry=2.5e-6):
     """Both runs of ``variant`` ("plane": :func:`plane_scene`, the comparison that should agree; "fibre": the
-    fibre scene itself, where LAMMPS's region wall drops JKR's hysteresis) with ``sizes`` ("mono": the scene's
-    median radius; "lognormal": its distribution; None: mono for the plane, lognormal for the fibre); returns
-    a dict of the numbers (and prints them)."""
+    fibre scene itself, where LAMMPS's region wall drops JKR's hysteresis and agglo mirrors it with
+    region_walls = "lammps2025") with ``sizes`` ("mono": the scene's median radius; "lognormal": its
+    distribution; None: mono for the plane, lognormal for the fibre); returns a dict of the numbers (and
+    prints them)."""
     lmp = lmp or os.path.join(os.path.dirname(sys.executable), "lmp")
     os.makedirs(out, exist_ok=True)
     sizes = sizes or ("mono" if variant == "plane" else "lognormal")

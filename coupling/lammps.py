@@ -48,8 +48,8 @@ Damping (agglo: ``eta_N = alpha(e0) sqrt(m k_N)``, ``k_N = 4/3 E* a``, Tsuji et 
   2025 it loses JKR's hysteresis, see :func:`wall_lines`: exported with a WARNING first among the differences,
   not refused, since the deck runs and everything else in it holds; the fibre's sticking speed is then
   0.185-0.20 m/s against agglo's 0.25-0.30; with ``[models] region_walls = "lammps2025"`` agglo mirrors it,
-  breaking those walls' bonds at zero overlap, and the deck states the match instead), one fix per wall and type (group ``t{type}``, which source
-  particles join when typed; the one fix ``wall{k}`` on ``all`` when there is one type), each with the
+  breaking those walls' bonds at zero overlap, and the deck states the match instead), one fix per wall
+  and type (group ``t{type}``, which source particles join when typed; the one fix ``wall{k}`` on ``all`` when there is one type), each with the
   type's material against the wall's, matched at the class radius. LAMMPS 2021's JKR wall returns NaN
   at the first touch (one sphere at 1 m/s on a plane), so adhesive walls are refused for 2021.
 The tangential and rolling dampers of LAMMPS are x_gamma times the normal one, as agglo's eta_T = eta_N.

@@ -534,9 +534,9 @@ def test_fibre_cylinder_impacts_agree_with_region_walls_lammps2025(tmp_path, cap
     deck. Head-on sticking speeds (bisection in [0.1, 0.4] m/s, 6 halvings: brackets of 0.0047 m/s) within
     0.012 m/s of each other (measured bracket midpoints 0.1820 against 0.1914), where with the option off
     agglo's lies above LAMMPS's by more than 0.04 (measured 0.2523 against 0.1914; on the plane, which keeps the
-    hysteresis in both, docs/reports/lammps_fibre.txt's table agrees within one 0.009 bracket); damped e_n at 0.25-1 m/s with the plane's tolerance, -0.06 < LAMMPS -
-    agglo < 0.03 (the damper matched at a0: LAMMPS more damped above; measured 0.384/0.353, 0.436/0.433,
-    0.548/0.537, 0.617/0.577); undamped at 0.3 m/s both let go with no hysteresis loss, e_n within 0.015
+    hysteresis in both, docs/reports/lammps_fibre.txt's table agrees within one 0.009 bracket); damped e_n at
+    0.25-1 m/s with the plane's tolerance, -0.06 < LAMMPS - agglo < 0.03 (the damper matched at a0: LAMMPS
+    more damped above; measured 0.384/0.353, 0.436/0.433, 0.548/0.537, 0.617/0.577); undamped at 0.3 m/s both let go with no hysteresis loss, e_n within 0.015
     (1.013/1.004; agglo's default keeps 0.954)."""
     need("2025")
     W = benchmark("lammps_wall_impacts")
