@@ -96,7 +96,7 @@ def check(scene):
     the accepted contact choices it does not represent (``models.KEY = VALUE`` strings)."""
     from agglo.contact import DEFAULT_SELECTION
     models = scene.data.get("models", {})
-    defaults = dict(DEFAULT_SELECTION, break_at="overlap", damping_mass="effective")
+    defaults = dict(DEFAULT_SELECTION, break_at="overlap", damping_mass="effective", region_walls="agglo")
     loose = []
     for key, val in models.items():
         if key != "collisions" and key in defaults and val != defaults[key]:

@@ -243,6 +243,7 @@ def run_cli(*args):
 @pytest.mark.parametrize("patch,needle", [
     ({"models": {"damping": "none"}}, "models.damping = 'none'"),
     ({"models": {"sliding": "none"}}, "models.sliding = 'none'"),
+    ({"models": {"region_walls": "lammps2025"}}, "models.region_walls = 'lammps2025'"),
     ({"models": {"collisions": "lattice"}}, "models.collisions"),
 ])
 def test_bad_scene_for_the_criterion_model_one_line_exit_2(tmp_path, patch, needle):
