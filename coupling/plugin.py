@@ -27,7 +27,7 @@ import shutil
 import subprocess
 import sys
 
-from agglo.errors import InputError
+from agglo.errors import InputError, allowed_range
 
 from .foamfile import dict_text, strip
 
@@ -398,7 +398,8 @@ def configure(case, lib, cloud="kinematicCloud", material=None, wall_materials=N
         if w not in walls:
             raise InputError(f"--fibre-radius {w}: not a wall patch; wall patches: {walls}")
         if not (isinstance(rc, (int, float)) and math.isfinite(rc) and rc > 0):
-            raise InputError(f"--fibre-radius {w}={rc!r}: the fibre radius must be a finite number > 0 (m)")
+            raise InputError(f"--fibre-radius {w}={rc!r}: the fibre radius is outside the allowed range "
+                             f"{allowed_range(0, None, True, True, 'm')} (a finite number)")
         per_patch[w]["fibreRadius"] = float(rc)
     coeffs = {"coef": dict(meta["coef"]), "logImpacts": bool(log_impacts), "patches": per_patch}
     if not re.search(r"\n\s*patchInteractionModel\s+\w+\s*;", text):

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agglo.errors import InputError
+from agglo.errors import InputError, allowed_range
 
 from .analytic import DATA, phi_table
 from .kernel import (BAD_R1, BAD_R2, BAD_VN, BAD_VT, COEF_NAMES, FIBRE, G_ALPHA, G_EDRY, G_ESTAR, G_GAMMA, G_MU,
@@ -70,7 +70,8 @@ def parse_r2(text):
         except ValueError:
             rc = math.nan
         if not (rc > 0 and math.isfinite(rc)):
-            raise InputError(f"r2 = {text!r}: the fibre radius RC in fibre:RC must be a finite number > 0 (m)")
+            raise InputError(f"r2 = {text!r}: the fibre radius RC in fibre:RC is outside the allowed range "
+                             f"{allowed_range(0, None, True, True, 'm')} (a finite number)")
         return Fibre(rc)
     try:
         r = float(t)
@@ -78,7 +79,8 @@ def parse_r2(text):
         raise InputError(f"r2 = {text!r}: give a radius in m, 'wall' or 'fibre:RC' (RC the fibre radius in m)") \
             from None
     if not r > 0:
-        raise InputError(f"r2 = {text!r} must be > 0 (m), 'wall' or 'fibre:RC'")
+        raise InputError(f"r2 = {text!r} is outside the allowed range {allowed_range(0, None, True, True, 'm')}; "
+                         "or give 'wall' or 'fibre:RC'")
     return r
 
 

@@ -207,6 +207,11 @@ def test_fibre_parse_and_orbital_limit():
     from criteria.formula import parse_r2
     assert parse_r2("wall") == math.inf and parse_r2("3e-6") == 3e-6
     assert parse_r2("fibre:5e-6") == criteria.Fibre(5e-6) == parse_r2(" FIBER:5e-6 ")
+    from agglo.errors import InputError
+    with pytest.raises(InputError, match=r"^r2 = '-1' is outside the allowed range \(0, inf\) m; or give 'wall'"):
+        parse_r2("-1")
+    with pytest.raises(InputError, match=r"fibre radius RC in fibre:RC is outside the allowed range \(0, inf\) m"):
+        parse_r2("fibre:nan")
     m = Material()
     r1, rc = 2.5e-6, 10e-6
     R = r1 * rc / (r1 + rc)
