@@ -1,7 +1,7 @@
 """Where a many-body step's time goes: the pair pass, the particle pass and the list rebuilds, timed apart.
 
     python benchmarks/profile_passes.py --scene dense20k --steps 2000 --threads 1 [--laws all|normal]
-        [--cell-order] [--json]
+        [--cell-order] [--renumber] [--after S] [--json]
 
 The scene and model are those of benchmarks/coag.py. The steps are driven from Python, one kernel call per
 pass (the same calls, in the same order, as the engine's ``advance``; the Python loop adds a few us per
@@ -76,6 +76,8 @@ def main():
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--laws", choices=("all", "normal"), default="all")
     ap.add_argument("--cell-order", action="store_true")
+    ap.add_argument("--after", type=int, default=0, help="run this many steps first, untimed (a later state)")
+    ap.add_argument("--renumber", action="store_true", help="renumber in cell order at list builds")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     import numba
@@ -88,19 +90,22 @@ def main():
     sel = dict(sliding="none", twisting="none") if a.laws == "normal" else {}
     build(d, sel=sel).run(5)                     # compile / load the kernels
     s = build(d, sel=sel)
-    s.run(1)
+    s.renumber = a.renumber
+    s.run(1 + a.after)
     t = drive(s, a.steps)
     N = len(s.r)
     per = {k: v / a.steps / N * 1e6 for k, v in t.items()}
     per["overhead"] = per["total"] - per["pair"] - per["particle"] - per["rebuild"]
-    res = dict(scene=a.scene, steps=a.steps, threads=a.threads, laws=a.laws, cell_order=a.cell_order,
+    res = dict(scene=a.scene, steps=a.steps, after=a.after, threads=a.threads, laws=a.laws,
+               cell_order=a.cell_order, renumber=a.renumber,
                us_per_particle_step=per, seconds=t, listed_pairs=len(s.pairs), contacts_end=s.contacts(),
                rebuilds=s.rebuilds)
     if a.json:
         print(json.dumps(res, indent=2))
         return
-    print(f"{a.scene}: {N} particles, {a.steps} steps, {a.threads} thread(s), laws {a.laws}, "
-          f"cell order {a.cell_order}: {len(s.pairs)} listed pairs, {s.contacts()} contacts, {s.rebuilds} builds")
+    print(f"{a.scene}: {N} particles, {a.steps} steps after {a.after}, {a.threads} thread(s), laws {a.laws}, "
+          f"cell order {a.cell_order}, renumber {a.renumber}: {len(s.pairs)} listed pairs, {s.contacts()} contacts, "
+          f"{s.rebuilds} builds")
     for k in ("pair", "particle", "rebuild", "overhead", "total"):
         print(f"  {k:9s} {per[k]:.4f} us/particle-step  ({t.get(k, per[k] * a.steps * N / 1e6):.2f} s)")
 

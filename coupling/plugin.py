@@ -20,14 +20,13 @@ configure a case to use it.
 from __future__ import annotations
 
 import hashlib
-import math
 import os
 import re
 import shutil
 import subprocess
 import sys
 
-from agglo.errors import InputError, allowed_range
+from agglo.errors import InputError
 
 from .foamfile import dict_text, strip
 
@@ -366,7 +365,7 @@ def configure(case, lib, cloud="kinematicCloud", material=None, wall_materials=N
     patches fibres of radius RC for the criterion (impacts normal to the fibre axis; criteria.Fibre). The edited files keep their modes. Returns a short
     report."""
     from agglo import Material
-    from criteria.formula import coefficients, wall_groups
+    from criteria.formula import check_fibre_radius, coefficients, wall_groups
     warn = warn or (lambda line: print(f"agglo: note: {line}", file=sys.stderr))
     ctl = os.path.join(case, "system", "controlDict")
     props = os.path.join(case, "constant", f"{cloud}Properties")
@@ -397,10 +396,7 @@ def configure(case, lib, cloud="kinematicCloud", material=None, wall_materials=N
     for w, rc in (fibre_radii or {}).items():
         if w not in walls:
             raise InputError(f"--fibre-radius {w}: not a wall patch; wall patches: {walls}")
-        if not (isinstance(rc, (int, float)) and math.isfinite(rc) and rc > 0):
-            raise InputError(f"--fibre-radius {w}={rc!r}: the fibre radius is outside the allowed range "
-                             f"{allowed_range(0, None, True, True, 'm')} (a finite number)")
-        per_patch[w]["fibreRadius"] = float(rc)
+        per_patch[w]["fibreRadius"] = check_fibre_radius(f"--fibre-radius {w}={rc!r}", rc)
     coeffs = {"coef": dict(meta["coef"]), "logImpacts": bool(log_impacts), "patches": per_patch}
     if not re.search(r"\n\s*patchInteractionModel\s+\w+\s*;", text):
         raise InputError(f"{props}: no 'patchInteractionModel' entry under subModels")

@@ -37,7 +37,7 @@ from time import perf_counter
 import numpy as np
 from numba import njit, prange
 
-from agglo.errors import InputError, allowed_range, check_range
+from agglo.errors import InputError, check_range
 from criteria.kernel import FIBRE, G_KSTICK, WALL, outcome_scalar
 
 from .foamfile import read_list, strip
@@ -270,7 +270,7 @@ def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gra
     are fibres of radius RC (the criterion's fibre form, criteria.Fibre). Returns a dict of per-particle results and
     per-patch counts, with the wall time and dt."""
     from agglo import Material
-    from criteria.formula import coefficients, groups_of
+    from criteria.formula import check_fibre_radius, coefficients, groups_of
     wall0 = perf_counter()
     mesh = Mesh(case)
     tname = time or first_time(case)
@@ -305,9 +305,7 @@ def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gra
     if unknown:
         raise InputError(f"--fibre-radius for {sorted(unknown)}, which are not wall patches; patches: {names}")
     for nm, rc in fr.items():
-        if not (isinstance(rc, (int, float)) and math.isfinite(rc) and rc > 0):
-            raise InputError(f"--fibre-radius {nm}={rc!r}: the fibre radius is outside the allowed range "
-                             f"{allowed_range(0, None, True, True, 'm')} (a finite number)")
+        check_fibre_radius(f"--fibre-radius {nm}={rc!r}", rc)
     wall_rc = np.array([float(fr.get(nm, math.inf)) for nm in names])
     wall_groups = np.array([groups_of(material, wm.get(nm, material), WALL if wall_rc[k] == math.inf else FIBRE)
                             for k, nm in enumerate(names)])

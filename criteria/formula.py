@@ -57,6 +57,16 @@ def parse_fibre_radii(items):
     return out
 
 
+def check_fibre_radius(label, rc):
+    """``rc`` as a float if it is a fibre radius in (0, inf) m; else a one-line InputError that starts with
+    ``label`` and names the range (the one check of a fibre radius: r2 = fibre:RC, the plugin's and the
+    tracker's --fibre-radius)."""
+    if not (isinstance(rc, (int, float)) and math.isfinite(rc) and rc > 0):
+        raise InputError(f"{label}: the fibre radius is outside the allowed range "
+                         f"{allowed_range(0, None, True, True, 'm')} (a finite number)")
+    return float(rc)
+
+
 def parse_r2(text):
     """The command-line form of r2: a radius in m, ``wall`` (flat wall) or ``fibre:RC`` (a fibre of radius RC
     in m). Returns a float (inf for a wall) or a :class:`Fibre`; bad text raises a one-line InputError."""
@@ -69,10 +79,7 @@ def parse_r2(text):
             rc = float(val)
         except ValueError:
             rc = math.nan
-        if not (rc > 0 and math.isfinite(rc)):
-            raise InputError(f"r2 = {text!r}: the fibre radius RC in fibre:RC is outside the allowed range "
-                             f"{allowed_range(0, None, True, True, 'm')} (a finite number)")
-        return Fibre(rc)
+        return Fibre(check_fibre_radius(f"r2 = {text!r}", rc))
     try:
         r = float(t)
     except ValueError:

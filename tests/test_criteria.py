@@ -210,7 +210,7 @@ def test_fibre_parse_and_orbital_limit():
     from agglo.errors import InputError
     with pytest.raises(InputError, match=r"^r2 = '-1' is outside the allowed range \(0, inf\) m; or give 'wall'"):
         parse_r2("-1")
-    with pytest.raises(InputError, match=r"fibre radius RC in fibre:RC is outside the allowed range \(0, inf\) m"):
+    with pytest.raises(InputError, match=r"^r2 = 'fibre:nan': the fibre radius is outside the allowed range"):
         parse_r2("fibre:nan")
     m = Material()
     r1, rc = 2.5e-6, 10e-6
@@ -344,4 +344,4 @@ def test_fibre_flag_of_collide_critical_and_criterion(capsys):
     assert main(["collide", "--r2", "fibre:1e-5", "--v", "0.5", "--theta", "30", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["outcome"] == "rebound"
     assert main(["criterion", "--vn", "0.05", "--r2", "fibre:0"]) == 2
-    assert "fibre radius RC" in capsys.readouterr().err
+    assert "the fibre radius is outside the allowed range (0, inf) m" in capsys.readouterr().err
