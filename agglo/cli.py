@@ -98,7 +98,7 @@ def cmd_collide(a):
         print(f"contact      {r.contact_duration_s:.4e} s")
     print(f"max overlap  {r.max_overlap_m:.4e} m   max contact radius {r.max_contact_radius_m:.4e} m")
     print(f"dt           {r.dt:.4e} s (limited by {r.dt_limited_by})   steps {r.steps}   "
-          f"wall time {r.wall_time_s * 1e3:.3f} ms"
+          f"wall time {r.wall_time_s * 1e3:.3f} ms" + (" (plain Python)" if r.kernel == "python" else "")
           + (f" (+ {r.compile_time_s:.2f} s first call: JIT compile or cache load)" if r.compile_time_s > 0.05 else ""))
     print(f"energy       initial {E['initial']:.6e} J")
     for k, v in E["dissipated"].items():

@@ -57,7 +57,7 @@ def critical_velocity(r1=2.5e-6, r2=2.5e-6, theta=0.0, rtol=1e-3, material=None,
     theta = check_range("theta", theta, 0.0, 90.0, lo_open=False, unit="degrees")
     s = setup or PairSetup.make(r1, r2, material, material2, wall_material, break_at, damping_mass, damping,
                                 sliding, rolling, twisting)
-    kw = dict(theta=theta, setup=s, omega1=omega1, omega2=omega2, dt=dt)
+    kw = dict(theta=theta, setup=s, omega1=omega1, omega2=omega2, dt=dt, kernel="numba")
     if steps_per_period is not None:
         kw["steps_per_period"] = steps_per_period
     n_eval = 0

@@ -25,6 +25,7 @@ from .contact import layout as L
 from .contact.jkr import bond_reach
 from .contact.wrench import NW as NMECH, W_ND, W_NEL, W_QD, W_QS, W_RD, W_RS, W_TD, W_TF, W_TS
 from .fluid import FLOWS
+from .jit import load_numba
 from .materials import M_E, M_GAMMA, M_NU, material_table
 from .partition import PB, carry_history, cell_counts, pair_list, particle_pairs
 from .reorder import renumber
@@ -103,6 +104,7 @@ class System:
         self.threads = ThreadChooser()
         # renumbering in cell order at list builds (agglo/reorder.py): ids[slot] = the particle's id
         self.renumber = False
+        self.bonded_first = True       # the pairs in contact first at each build (contact_order)
         self.ids = np.arange(N)
 
     @property
@@ -194,10 +196,19 @@ class System:
         new = pair_list(self.x, self.r, self.alive, self.lo, self.Lb, self.periodic, reach, nc)
         self.fold_pair_tallies()
         old = self.pair_list
-        C = self.new_pairs(new)
-        for src, dst in ((old.h, C.h), (old.p, C.p), (old.g, C.g), (old.n, C.n)):
-            carry_history(old.ij, src, new, self.N, dst)
-        C.bond[:] = C.h[:, L.H_BOND] > 0
+        old_order = np.argsort(old.ij[:, 0] * self.N + old.ij[:, 1], kind="stable")
+        keep = np.arange(len(new))
+        h = np.empty((len(new), L.NH))
+        carry_history(old.ij, old_order, old.h, new, self.N, keep, h)
+        bond = h[:, L.H_BOND] > 0
+        perm = contact_order(bond) if self.bonded_first else keep      # row q of the new list: sorted pair perm[q]
+        pos = np.empty_like(perm)
+        pos[perm] = keep
+        C = self.new_pairs(np.ascontiguousarray(new[perm]))
+        C.h[:] = h[perm]
+        for src, dst in ((old.p, C.p), (old.g, C.g), (old.n, C.n)):
+            carry_history(old.ij, old_order, src, new, self.N, pos, dst)
+        C.bond[:] = bond[perm]
         lost = int(old.h[:, L.H_BOND].sum() - C.h[:, L.H_BOND].sum()) if len(old.h) else 0
         if lost:
             raise RuntimeError(f"{lost} bonded pairs fell out of the neighbour list (cutoff too short)")
@@ -223,7 +234,7 @@ class System:
         if self.ke0 is None:
             self.ke0 = self.kinetic()
             self._first_forces()
-        import numba
+        numba = load_numba()
         threads = numba.get_num_threads()
         most = 1 if int(self.alive.sum()) < SERIAL_BELOW else threads
         try:
@@ -305,6 +316,21 @@ VIEWS = dict(
     **{k: ("tallies", k) for k in Tallies._fields},
     **{k: ("field", k) for k in ("mp", "lo", "Lb", "periodic", "gvec", "fp", "grid", "gas")},
 )
+
+
+def contact_order(bond):
+    """The order of the listed pairs at a build: row q of the new list is sorted pair ``perm[q]``. Each run of
+    PB rows (a block of the pair loops) holds its even share of the bonded pairs first, then its share of
+    the pairs that are apart, each part in key order. So the pair pass reads the rows of the pairs in
+    contact in runs instead of picking them one by one out of the whole list, and every block, so every
+    thread, gets its share of them (``python benchmarks/pair_order.py``)."""
+    nvb = max(1, (len(bond) + PB - 1) // PB)
+    on, off = np.flatnonzero(bond), np.flatnonzero(~bond)
+    rows = np.concatenate([on, off])
+    block = np.concatenate([np.arange(len(on)) * nvb // max(len(on), 1),
+                            np.arange(len(off)) * nvb // max(len(off), 1)])
+    apart = np.concatenate([np.zeros(len(on), np.int64), np.ones(len(off), np.int64)])
+    return rows[np.lexsort((rows, apart, block))]
 
 
 def _view(container, field):

@@ -85,12 +85,11 @@ FLOWS = {"uniform": flow_uniform, "shear": flow_shear, "stagnation": flow_stagna
 FLOW_NPARAMS = {"uniform": 3, "shear": 3, "stagnation": 5, "cylinder": 4, "grid": 6}
 
 
+@hot
 def cunningham(r, mfp):
     kn = mfp / r
     return 1.0 + kn * (1.257 + 0.4 * math.exp(-1.1 / kn)) if mfp > 0 else 1.0
 
-
-cunningham_nb = hot(cunningham)
 
 
 @hot

@@ -1,21 +1,86 @@
-"""How the hot numba helpers are compiled.
+"""How the hot numba helpers are compiled, and why importing agglo does not import numba.
 
-:data:`hot` is ``njit(cache=True, _nrt=False)``: for the small functions called per contact or per
-particle inside the kernels' loops (kinematics, walls, flows, minimum image, the JKR closed forms). They
-allocate nothing, so they need none of numba's reference counting; with it, the arrays passed to a compiled
-helper cost atomic incref/decref pairs on every call: 8 ns per call in a parallel loop and 24 ns in a serial
-one against about 1 ns without (``python benchmarks/call_overhead.py``, three array arguments). numba
-refuses to compile an allocation in such a function, so the promise is checked at compile time.
+:func:`hot` marks the small functions called per contact or per particle inside the kernels' loops
+(kinematics, walls, flows, minimum image, the contact laws, the JKR closed forms). It returns the function
+itself: called from Python it is plain Python (a single collision runs without numba, see
+:mod:`agglo.pair`), and once numba is loaded it is registered with ``numba.extending.register_jitable``
+(``_nrt=False``), so numba code that calls it compiles it into the caller. Consequences:
 
-:data:`hot_layout` is the same without numba's own cache, for the helpers that read the contact layout
-(``agglo.contact.layout``'s slot indices, assembled from every law's declarations) or call another
-module's helpers. numba's cache of a function is checked only against that function's own file: a law
-whose file is unchanged would load code compiled for the slot indices of an older layout (a slot added by
-another law shifts them), and the kernels that call it would embed it. These helpers are compiled in the
-process that compiles a kernel and cached only inside it, under the kernel's key, which covers every source
-the kernel is built from (:func:`agglo.kernels.kernel_key`).
+- No helper has a numba cache of its own. numba checks a cached function only against its own file, so a
+  cached law reading the slot indices of the contact layout (assembled from every law's declarations)
+  would load code compiled for an older layout when another law added a slot. A helper is compiled inside
+  each kernel that calls it and cached only there, under the kernel's key, which covers every source the
+  kernel is built from (:func:`agglo.kernels.kernel_key`).
+- No reference counting: with it, the arrays passed to a compiled helper cost atomic incref/decref pairs on
+  every call (8 ns per call in a parallel loop, 24 ns in a serial one, against about 1 ns without:
+  ``python benchmarks/call_overhead.py``). numba refuses to compile an allocation in such a helper, so that
+  promise is checked at compile time.
+
+numba itself (about 0.7 s of a process: its import, scipy's BLAS probe, its target set-up) is loaded by the
+first module that takes ``njit`` or ``prange`` from here (``from agglo.jit import njit``): that call
+registers every helper marked so far, and later marks register at once. :func:`interpreted_njit` is the
+stand-in decorator of a kernel generated to run as plain Python (:func:`agglo.kernels.generate`).
 """
-from numba import njit
+_PENDING = []              # helpers marked before numba was loaded
+_REGISTERED = set()        # ids of the helpers registered with numba
+_NUMBA = None              # the numba module, once loaded
 
-hot = njit(cache=True, _nrt=False)
-hot_layout = njit(cache=False, _nrt=False)
+
+def _register(fn):
+    if id(fn) not in _REGISTERED:
+        from numba.extending import register_jitable
+        register_jitable(_nrt=False)(fn)
+        _REGISTERED.add(id(fn))
+
+
+def load_numba():
+    """Import numba (once) and register every helper marked so far; returns the numba module."""
+    global _NUMBA
+    if _NUMBA is None:
+        import numba
+        _NUMBA = numba
+        for fn in _PENDING:
+            _register(fn)
+        _PENDING.clear()
+    return _NUMBA
+
+
+def numba_loaded():
+    """True once numba has been loaded through :func:`load_numba`."""
+    return _NUMBA is not None
+
+
+def hot(fn):
+    """Mark ``fn`` as a helper of the kernels (see the module docstring); returns ``fn`` itself."""
+    if _NUMBA is None:
+        _PENDING.append(fn)
+    else:
+        _register(fn)
+    return fn
+
+
+_COMPILED = {}
+
+
+def compiled(fn, **options):
+    """``njit(cache=True, **options)(fn)``, made once per function: the numba kernel of a plain loop that
+    small calls run as Python (criteria.formula.outcome)."""
+    key = (fn, tuple(sorted(options.items())))
+    if key not in _COMPILED:
+        _COMPILED[key] = load_numba().njit(cache=True, **options)(fn)
+    return _COMPILED[key]
+
+
+def interpreted_njit(*args, **options):
+    """``njit`` for a kernel run as plain Python: ``@interpreted_njit`` and ``@interpreted_njit(...)`` return
+    the function unchanged."""
+    if len(args) == 1 and callable(args[0]) and not options:
+        return args[0]
+    return lambda fn: fn
+
+
+def __getattr__(name):
+    """``njit`` and ``prange`` load numba (module ``__getattr__``, PEP 562): ``from agglo.jit import njit``."""
+    if name in ("njit", "prange"):
+        return getattr(load_numba(), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

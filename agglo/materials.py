@@ -51,6 +51,7 @@ import math
 from dataclasses import dataclass, fields, replace
 
 from .errors import InputError, allowed_range, check_finite, check_range
+from .jit import hot
 
 DEFAULTS = dict(E=1.0e10, nu=0.3, rho=2500.0, gamma=0.015, e0=0.6, mu=0.3, xi_crit=3.2e-9)
 
@@ -151,9 +152,10 @@ class PairProperties:
     wall: bool
 
 
+@hot
 def effective_pair(r1, E1, nu1, rho1, g1, e1, mu1, x1, r2, E2, nu2, rho2, g2, e2, mu2, x2):
     """(R, m*, E*, G*, gamma, e0, mu, xi_crit) of a pair; r2 = inf is a wall. Plain scalar arithmetic, so
-    numba compiles this very function for the criterion kernel (criteria.kernel): one implementation."""
+    numba compiles this very function into the kernels (agglo.jit.hot): one implementation."""
     M1 = 4.0 / 3.0 * math.pi * r1 ** 3 * rho1
     if r2 == math.inf:
         R = r1

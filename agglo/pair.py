@@ -37,6 +37,7 @@ from .contact import layout as L
 from .contact.damping import dry_restitution
 from .contact.jkr import landmarks
 from .errors import InputError, check_finite, check_range
+from .jit import numba_loaded
 from .materials import Material, check_radius, check_speed, pair_properties
 from .contact.jkr import delta_of_a
 from .timestep import STEPS_PER_PERIOD, choose_dt, inertia, max_contact_radius
@@ -46,11 +47,22 @@ from .pair_layout import HISTORY_COLUMNS, NO, NT, O_AMAX, O_DMAX, O_KE, O_KE0, O
 
 
 
-def build_pair_kernel(sel, wall):
+# A process runs its collisions as plain Python (the same generated kernel with njit a no-op: about 0.1 ms a
+# step) until they have cost INTERPRETED_BUDGET_S, then the numba kernel: loading numba and a cached kernel
+# costs about 0.7 s, more than a whole collision of a few hundred steps in Python. A run that would pass
+# the rest of the budget (at PY_STEP_COST_S a step) is stopped there and run again compiled.
+INTERPRETED_BUDGET_S = 0.3
+KERNELS = ("auto", "numba", "python")
+PY_STEP_COST_S = 2e-4
+_interpreted_spent = [0.0]
+
+
+def build_pair_kernel(sel, wall, interpreted=False):
     """The pair integrator around the composed contact law, compiled once per selection and geometry
-    (and cached on disk across processes, see :mod:`agglo.kernels`)."""
+    (and cached on disk across processes, see :mod:`agglo.kernels`); ``interpreted``: the same kernel as
+    plain Python."""
     from .kernels import generate
-    return generate("pair", sel, IS_WALL=bool(wall)).run
+    return generate("pair", sel, interpreted=interpreted, IS_WALL=bool(wall)).run
 
 
 # --------------------------------------------------------------------------------------------- API
@@ -78,6 +90,7 @@ class CollisionResult:
     e_dry: float
     inputs: dict
     history: dict | None = field(default=None, repr=False)
+    kernel: str = "numba"          # "python": run as plain Python (INTERPRETED_BUDGET_S)
 
     def to_dict(self, with_history=False):
         d = {k: v for k, v in self.__dict__.items() if k != "history"}
@@ -149,8 +162,8 @@ class PairSetup:
         return cls(r1, r2, m1, m2, pp, landmarks(pp.R, pp.E_eff, pp.gamma, break_at), p, sel, wall,
                    inertia(r1, m1.rho, r2, m2.rho), break_at, damping_mass)
 
-    def kernel(self):
-        return build_pair_kernel(self.sel, self.wall)
+    def kernel(self, interpreted=False):
+        return build_pair_kernel(self.sel, self.wall, interpreted)
 
     def initial_state(self, v, theta_deg, omega1, omega2):
         """Bodies at first touch, contact normal +x, relative velocity v (cos theta, sin theta, 0)."""
@@ -214,14 +227,18 @@ def collide(r1=2.5e-6, r2=2.5e-6, v=0.1, theta=0.0, b=None, material=None, mater
             wall_material=None, omega1=None, omega2=None, break_at="overlap", damping_mass="effective",
             damping=True, sliding=True, rolling=True, twisting=True, dt=None,
             steps_per_period=STEPS_PER_PERIOD, t_max=None, max_steps=20_000_000, history=False,
-            history_points=4000, setup=None) -> CollisionResult:
+            history_points=4000, setup=None, kernel="auto") -> CollisionResult:
     """One binary collision. ``r2 = 'wall'`` (or inf) collides with a flat wall of ``wall_material``.
 
     ``theta`` is the impact angle in degrees between the relative velocity and the line of centres at
     first touch, in [0, 90); or give the impact parameter ``b`` (m, sphere pairs) instead.
     ``omega1``/``omega2`` are initial spins (rad/s) in the collision frame: x along the line of centres
-    (from 1 to 2), y along the tangential impact velocity. Returns a :class:`CollisionResult`.
+    (from 1 to 2), y along the tangential impact velocity. ``kernel``: ``auto`` runs as plain Python while
+    numba is not loaded and the process's budget lasts (INTERPRETED_BUDGET_S), else numba; ``numba`` or
+    ``python`` forces one (batches of collisions, and timings, take ``numba``). Returns a
+    :class:`CollisionResult`.
     """
+    _check_choice("kernel", kernel, KERNELS)
     s = setup or PairSetup.make(r1, r2, material, material2, wall_material, break_at, damping_mass,
                                 damping, sliding, rolling, twisting)
     v = check_speed("v", v)
@@ -252,27 +269,36 @@ def collide(r1=2.5e-6, r2=2.5e-6, v=0.1, theta=0.0, b=None, material=None, mater
                          f"the limit is max_steps = {max_steps:g} (raise dt or lower t_max)")
     X, V, W = s.initial_state(v, theta, w1, w2)
     v_rel0, n0 = V[0] - V[1], np.array([1.0, 0.0, 0.0])
-    kern = s.kernel()
     rad = np.array([s.r1, 0.0 if s.wall else s.r2])
     state0 = (X.copy(), V.copy(), W.copy())
 
-    def once(rec_every, n_rec):
+    def once(kern, rec_every, n_rec, steps):
         X[:], V[:], W[:] = state0
         rec = np.zeros((n_rec, len(HISTORY_COLUMNS)))
         tally, out = np.zeros(NT), np.zeros(NO)
         t0 = time.perf_counter()
-        kern(X, V, W, s.inertia[0], s.inertia[1], rad, s.p, dt, t_max, max_steps, rec_every, rec, tally, out)
+        kern(X, V, W, s.inertia[0], s.inertia[1], rad, s.p, dt, t_max, steps, rec_every, rec, tally, out)
         return rec, tally, out, time.perf_counter() - t0
 
-    compile_time = 0.0
-    if not kern.signatures:            # first use of this selection: compile, and say what it cost
-        t0 = time.perf_counter()
-        once(0, 1)
-        compile_time = time.perf_counter() - t0
-    rec, tally, out, wall_time = once(0, 1)
+    compile_time, done, kind = 0.0, None, "python"
+    cap = max_steps if kernel == "python" else int((INTERPRETED_BUDGET_S - _interpreted_spent[0]) / PY_STEP_COST_S)
+    if kernel == "python" or (kernel == "auto" and cap > 0 and not numba_loaded()):  # see INTERPRETED_BUDGET_S
+        kern = s.kernel(interpreted=True)
+        done = once(kern, 0, 1, min(cap, max_steps))
+        _interpreted_spent[0] += done[3]
+        if done[2][O_STEPS] >= cap and cap < max_steps:
+            done = None                  # cut short by the budget: run it again compiled
+    if done is None:
+        kern, kind = s.kernel(), "numba"
+        if not kern.signatures:          # first use of this selection: compile, and say what it cost
+            t0 = time.perf_counter()
+            once(kern, 0, 1, max_steps)
+            compile_time = time.perf_counter() - t0
+        done = once(kern, 0, 1, max_steps)
+    rec, tally, out, wall_time = done
     if history:   # deterministic: rerun with the record interval that spreads history_points over the run
         n_rec = max(int(history_points), 2)
-        rec, tally, out, _ = once(max(1, int(out[O_STEPS]) // (n_rec - 1)), n_rec + 1)
+        rec, tally, out, _ = once(kern, max(1, int(out[O_STEPS]) // (n_rec - 1)), n_rec + 1, max_steps)
     status = int(out[O_STATUS])
     nb = out[O_NB:O_NB + 3]
     L_err = None if s.wall else angular_momentum_error(s, state0, (X, V, W), v)
@@ -309,4 +335,4 @@ def collide(r1=2.5e-6, r2=2.5e-6, v=0.1, theta=0.0, b=None, material=None, mater
         contact_duration_s=float(out[O_T]) if status == REBOUND else None,
         max_overlap_m=float(out[O_DMAX]), max_contact_radius_m=float(out[O_AMAX]), dt=float(dt),
         dt_limited_by=limited, steps=int(out[O_STEPS]), wall_time_s=wall_time, compile_time_s=compile_time, energy=energy,
-        e_dry=dry_restitution(float(s.p[L.P_ALPHA])), inputs=inputs, history=hist)
+        e_dry=dry_restitution(float(s.p[L.P_ALPHA])), inputs=inputs, history=hist, kernel=kind)

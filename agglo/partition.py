@@ -14,9 +14,8 @@ the sorted pair keys ``i * N + j``.
 import math
 
 import numpy as np
-from numba import njit, prange
 
-from .jit import hot
+from .jit import hot, njit, prange
 
 
 PB = 256     # pairs per block of the many-body pair loops (fixed blocks: sums independent of thread count)
@@ -181,16 +180,19 @@ def cell_counts(L, periodic, cell_min, n_particles=None):
 
 
 @njit(cache=True)
-def carry_history(old_pairs, old_hist, new_pairs, N, new_hist):
-    """Copy each old pair's history to the same pair in the new (sorted) list; new pairs start at 0."""
+def carry_history(old_pairs, old_order, old_hist, new_pairs, N, new_pos, new_hist):
+    """Copy each old pair's history to the same pair in the new list; new pairs start at 0. Both lists are
+    merged in key order i N + j: ``old_order[a]`` is the row of the a-th smallest old key, ``new_pairs`` is
+    sorted and its b-th pair goes to row ``new_pos[b]`` of new_hist."""
     new_hist[:] = 0.0
     a = 0
+    na = old_pairs.shape[0]
     for b in range(new_pairs.shape[0]):
         kb = new_pairs[b, 0] * N + new_pairs[b, 1]
-        while a < old_pairs.shape[0] and old_pairs[a, 0] * N + old_pairs[a, 1] < kb:
+        while a < na and old_pairs[old_order[a], 0] * N + old_pairs[old_order[a], 1] < kb:
             a += 1
-        if a < old_pairs.shape[0] and old_pairs[a, 0] * N + old_pairs[a, 1] == kb:
-            new_hist[b, :] = old_hist[a, :]
+        if a < na and old_pairs[old_order[a], 0] * N + old_pairs[old_order[a], 1] == kb:
+            new_hist[new_pos[b], :] = old_hist[old_order[a], :]
     # lost bonded pairs (cannot happen while the reach covers the break distance) are reported by the caller
 
 

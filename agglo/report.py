@@ -43,7 +43,7 @@ def _collide(steps, kw):
     if E:
         kw["material"] = agglo.Material(E=E)
     t = time.perf_counter()
-    r = agglo.collide(steps_per_period=steps, **kw)
+    r = agglo.collide(steps_per_period=steps, kernel="numba", **kw)
     return r, time.perf_counter() - t
 
 
@@ -206,9 +206,9 @@ def stability(out):
         row = dict(case=name)
         try:
             t = time.perf_counter()
-            a = agglo.collide(**kw)
+            a = agglo.collide(kernel="numba", **kw)
             row["wall_time_s"] = time.perf_counter() - t
-            b = agglo.collide(steps_per_period=200, **kw)
+            b = agglo.collide(steps_per_period=200, kernel="numba", **kw)
             d = a.to_dict()
             finite = bool(np.all(np.isfinite(np.asarray(d["v_post"], float))) and np.isfinite(a.e_n)
                           and np.isfinite(a.energy["closure_error"]))

@@ -256,6 +256,7 @@ class Runner:
                 remap = -np.ones(s.N, np.int64)
                 remap[a] = np.arange(len(a))
                 lines = remap[bonded]
+                lines = lines[np.lexsort((lines[:, 1], lines[:, 0]))]      # the same order for any pair order
             name = f"frame_{k:05d}.vtu"
             with self._writing(name) as p:
                 write_vtu(p, s.x[a], dict(
@@ -506,8 +507,8 @@ def check_state(s, scene, st, meta, total):
         if np.any(pairs < 0) or np.any(pairs >= s.N) or np.any(pairs[:, 0] >= pairs[:, 1]):
             return f"pair indices outside 0 <= i < j < {s.N}"
         key = pairs[:, 0] * s.N + pairs[:, 1]
-        if np.any(np.diff(key) <= 0):
-            return "the pair list is not sorted or holds a pair twice"
+        if len(np.unique(key)) != len(key):
+            return "the pair list holds a pair twice"
         if not np.all(alive[pairs[:, 0]] & alive[pairs[:, 1]]):
             return "a listed pair holds a particle that is not alive"
     for k, arr in (("ph", st["ph"][:, L.H_BOND]), ("wh", st["wh"][..., L.H_BOND])):

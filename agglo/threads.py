@@ -17,7 +17,7 @@ MAX_INTERVAL x MAX_RATIO stretches), and is reset when the choice changes; and a
 count slower than the other's last measurement switches at once (a core that became busy). Stretches shorter than :data:`MIN_TIMED` steps (cut by a neighbour-list
 rebuild or the end of a call) are not timed.
 """
-import numba
+from .jit import load_numba
 
 CHUNK = 50               # steps per stretch (a try of a thread count that collapses costs one stretch)
 MIN_TIMED = 10           # shorter stretches are not timed (too noisy)
@@ -49,7 +49,7 @@ class ThreadChooser:
             self.trying = (self.current in self.cost and other not in self.cost) or self.since >= self.interval
             if self.trying:
                 self.since = 0
-        numba.set_num_threads(self.thread_count())
+        load_numba().set_num_threads(self.thread_count())
         return min(remaining, CHUNK - step % CHUNK)
 
     def thread_count(self):

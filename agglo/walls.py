@@ -72,6 +72,7 @@ def box(lo, hi):
 REGION_WALL_MODES = ("agglo", "lammps2025")     # [models] region_walls: see lammps_region_wall
 
 
+@hot
 def lammps_region_wall(wg):
     """Whether LAMMPS can place wall row ``wg`` only as ``fix wall/gran/region``: a cylinder (fix wall/gran's
     zcylinder holds spheres inside it), or a plane whose normal is not along x, y or z (|n_k| within 1e-12 of
@@ -84,5 +85,3 @@ def lammps_region_wall(wg):
         return True
     return abs(max(abs(wg[4]), abs(wg[5]), abs(wg[6])) - 1.0) > 1e-12
 
-
-lammps_region_wall_nb = hot(lammps_region_wall)     # the same rule, for the many-body kernel

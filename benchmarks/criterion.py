@@ -17,12 +17,16 @@ import time
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np
-from numba import njit
+
+from agglo.contact.damping import alpha_of_e
+from agglo.contact.params import jkr_scales
+from agglo.jit import njit
+from agglo.materials import effective_pair
 
 
 # ---- BASELINE: the per-impact path as it was (every material-pair quantity recomputed for every impact) ----
 @njit(cache=True)
-def _baseline_groups(r1, r2, m1, m2, phi_a, phi_v, edry_v, coef, effective_pair, alpha_of_e, jkr_scales):
+def _baseline_groups(r1, r2, m1, m2, phi_a, phi_v, edry_v, coef):
     R, meff, E, G, gam, e0, mu, xi = effective_pair(r1, m1[0], m1[1], m1[2], m1[3], m1[4], m1[5], m1[6],
                                                     r2, m2[0], m2[1], m2[2], m2[3], m2[4], m2[5], m2[6])
     alpha = alpha_of_e(e0)
@@ -35,10 +39,9 @@ def _baseline_groups(r1, r2, m1, m2, phi_a, phi_v, edry_v, coef, effective_pair,
 
 
 @njit(cache=True)
-def _baseline(vn, vt, r1, r2, m1, m2, phi_a, phi_v, edry_v, coef, stick, effective_pair, alpha_of_e, jkr_scales):
+def _baseline(vn, vt, r1, r2, m1, m2, phi_a, phi_v, edry_v, coef, stick):
     for i in range(vn.shape[0]):
-        v0, vtm, e_dry, mu = _baseline_groups(r1[i], r2[i], m1, m2, phi_a, phi_v, edry_v, coef, effective_pair,
-                                              alpha_of_e, jkr_scales)
+        v0, vtm, e_dry, mu = _baseline_groups(r1[i], r2[i], m1, m2, phi_a, phi_v, edry_v, coef)
         X = vt[i] * v0 / (vn[i] * vtm)
         X2 = X * X
         stick[i] = vn[i] / (v0 * (1.0 + coef[4] * X2 / (1.0 + X2)) / (1.0 + X2) ** 0.5) < 1.0
@@ -63,7 +66,6 @@ def main():
     a = ap.parse_args()
     import agglo
     import criteria
-    from criteria import kernel as K
     from criteria.analytic import phi_table
     from criteria.formula import coefficients, material_array
     rng = np.random.default_rng(0)
@@ -85,8 +87,7 @@ def main():
     c, _ = coefficients()
     m = material_array(ash)
     st = np.empty(n, np.bool_)
-    base = lambda: _baseline(vn, vt, r1, r2, m, m, pa, pv, pe, c, st, K.effective_pair, K.alpha_of_e,
-                             K.jkr_scales)
+    base = lambda: _baseline(vn, vt, r1, r2, m, m, pa, pv, pe, c, st)
     base()
     rates["baseline_pairs"] = _median_rate(base, n, a.repeat)
     agglo.collide(v=0.2, theta=30)

@@ -78,6 +78,8 @@ def main():
     ap.add_argument("--cell-order", action="store_true")
     ap.add_argument("--after", type=int, default=0, help="run this many steps first, untimed (a later state)")
     ap.add_argument("--renumber", action="store_true", help="renumber in cell order at list builds")
+    ap.add_argument("--bonded-first", choices=("on", "off"), default="on",
+                    help="list the bonded pairs first at each build (System.bonded_first)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     import numba
@@ -91,6 +93,7 @@ def main():
     build(d, sel=sel).run(5)                     # compile / load the kernels
     s = build(d, sel=sel)
     s.renumber = a.renumber
+    s.bonded_first = a.bonded_first == "on"
     s.run(1 + a.after)
     t = drive(s, a.steps)
     N = len(s.r)

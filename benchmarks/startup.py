@@ -6,8 +6,9 @@ Runs, round-robin in one loop (so a machine loaded by others slows all alike), a
 (kernels cached on disk, files in the page cache): ``python -c pass`` (the interpreter alone), the numba
 floor (a process that imports numba and calls one disk-cached njit function: numba's import and its
 one-time target initialisation, which imports scipy.linalg to probe for BLAS),
-``agglo collide`` (the reference pair head-on at 0.1 m/s), ``agglo criterion --vn 0.1`` (one fitted
-decision) and, when ``lmp`` is installed, ``lmp -in`` a one-collision deck written here (the same two
+``agglo collide`` (the reference pair head-on at 0.1 m/s: a process's first collisions run as plain
+Python, agglo.pair.INTERPRETED_BUDGET_S), the same collision through the numba kernel (budget 0),
+``agglo criterion --vn 0.1`` (one fitted decision, plain Python: criteria.formula.PLAIN_IMPACTS) and, when ``lmp`` is installed, ``lmp -in`` a one-collision deck written here (the same two
 2.5 um spheres, JKR with Tsuji damping, Mindlin sliding and Marshall twisting, 0.1 m/s head-on, 5000
 steps of 0.1 ns: the whole collision). Prints the median wall time of each and the ratios to
 ``python -c pass`` and to LAMMPS.
@@ -61,9 +62,12 @@ def main(argv=None):
     work = tempfile.mkdtemp(prefix="agglo_startup_")
     try:
         cmds = {"python -c pass": [sys.executable, "-c", "pass"],
-                "numba floor (1 cached njit)": [sys.executable, "-c", "from agglo.contact.params import jkr_scales_nb; "
-                                                "jkr_scales_nb(2.5e-6, 1e10, 0.015)"],
+                "numba floor (1 cached njit)": [sys.executable, "-c", "from agglo.jit import compiled; "
+                                                "from agglo.contact.params import jkr_scales; "
+                                                "compiled(jkr_scales)(2.5e-6, 1e10, 0.015)"],
                 "agglo collide": [sys.executable, "-m", "agglo", "collide"],
+                "collide, numba kernel": [sys.executable, "-c", "import agglo, agglo.pair as P; "
+                                          "P.INTERPRETED_BUDGET_S = 0; agglo.collide()"],
                 "agglo criterion": [sys.executable, "-m", "agglo", "criterion", "--vn", "0.1"]}
         lmp = shutil.which("lmp")
         if lmp:

@@ -35,7 +35,7 @@ import sys
 from time import perf_counter
 
 import numpy as np
-from numba import njit, prange
+from agglo.jit import njit, prange
 
 from agglo.errors import InputError, check_range
 from criteria.kernel import FIBRE, G_KSTICK, WALL, outcome_scalar

@@ -36,9 +36,9 @@ the largest deposited radius, so any size distribution is safe.
 import math
 
 import numpy as np
-from numba import njit
+from agglo.jit import njit
 
-from agglo.fluid import K_B, cunningham_nb, normal_deviate
+from agglo.fluid import K_B, cunningham, normal_deviate
 from agglo.walls import PLANE
 from criteria.kernel import FIBRE, SPHERE, WALL, outcome_scalar
 
@@ -222,7 +222,7 @@ def body_tau(b, mnext, r, M, gas, has_drag, finite_re, speed):
     k = b
     n = 0
     while k >= 0:
-        beta += 6.0 * math.pi * mu * r[k] / cunningham_nb(r[k], mfp)
+        beta += 6.0 * math.pi * mu * r[k] / cunningham(r[k], mfp)
         k = mnext[k]
         n += 1
     tau = M[b] / beta
@@ -321,7 +321,7 @@ def rotational_drag(b, hs, W, I, q, mnext, r, gas, has_drag, D, L):
             D[a, c] = 0.0
     k = b
     while k >= 0:
-        cc = cunningham_nb(r[k], mfp)
+        cc = cunningham(r[k], mfp)
         beta = 6.0 * math.pi * mu * r[k] / cc
         q2 = q[k, 0] ** 2 + q[k, 1] ** 2 + q[k, 2] ** 2
         for a in range(3):

@@ -24,12 +24,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from agglo.errors import InputError, allowed_range
+from agglo.jit import compiled
 
 from .analytic import DATA, phi_table
 from .kernel import (BAD_R1, BAD_R2, BAD_VN, BAD_VT, COEF_NAMES, FIBRE, G_ALPHA, G_EDRY, G_ESTAR, G_GAMMA, G_MU,
                      G_RHO1, G_RHO2,
                      GROUP_NAMES, KIND_NAMES, SPHERE, WALL, check_one, geometry, material_groups, new_ranges,
                      outcome_arrays, speeds, vcn_of)
+
+
+# calls of up to this many impacts run criteria.kernel.outcome_arrays as plain Python (about 10 us an impact):
+# loading numba and the compiled loop costs about 0.6 s, so a single decision takes milliseconds, not a second
+PLAIN_IMPACTS = 64
 
 
 class CriterionDomainWarning(UserWarning):
@@ -212,7 +218,8 @@ def outcome(vn, vt, r1, r2=np.inf, material=None, material2=None, check=True, sp
     acc = new_ranges()
     stick = np.empty(n, dtype=np.bool_)
     vno, vto = np.empty(n if speeds_out else 0), np.empty(n if speeds_out else 0)
-    _raise_bad(*outcome_arrays(*flat, kind2, g, c, bool(speeds_out), stick, vno, vto, acc), flat)
+    run = outcome_arrays if n <= PLAIN_IMPACTS else compiled(outcome_arrays)
+    _raise_bad(*run(*flat, kind2, g, c, bool(speeds_out), stick, vno, vto, acc), flat)
     if check and n:
         _domain_warnings(kind2, *acc, material, material2, g)
     if not speeds_out:

@@ -1,5 +1,7 @@
-"""The surrogate collision kernel: the fitted criterion as numba code (scalar functions callable from other
-njit code such as a particle tracker, and a vectorized loop over numpy arrays).
+"""The surrogate collision kernel: the fitted criterion as scalar functions (``agglo.jit.hot``: plain Python,
+and callable from other njit code such as a particle tracker once numba is loaded) and a loop over numpy
+arrays, :func:`outcome_arrays` (compiled by criteria.formula for more than a few impacts, run as Python for
+a few).
 
 The same arithmetic is written once in C, ``criteria/c/agglo_criterion.h`` (included by the OpenFOAM plugin;
 ``tests/test_criterion_c.py`` compiles it and checks it against these functions on a table of cases).
@@ -38,14 +40,11 @@ call (:func:`material_groups`), the rest per impact.
 import math
 
 import numpy as np
-from numba import njit
+from agglo.jit import hot
 
-from agglo.contact.damping import alpha_of_e as _alpha_py
-from agglo.contact.params import jkr_scales_nb as jkr_scales
-from agglo.materials import effective_pair as _effective_py
-
-effective_pair = njit(cache=True)(_effective_py)
-alpha_of_e = njit(cache=True)(_alpha_py)
+from agglo.contact.damping import alpha_of_e
+from agglo.contact.params import jkr_scales
+from agglo.materials import effective_pair
 
 COEF_NAMES = ("c0", "c_mu", "c_e", "c_a", "b", "k_r", "k_mu", "k_a")
 C_C0, C_CMU, C_CE, C_CA, C_B, C_KR, C_KMU, C_KA = range(len(COEF_NAMES))
@@ -67,7 +66,7 @@ OK, BAD_VN, BAD_VT, BAD_R1, BAD_R2 = range(5)
 AGGLO_REBOUND, AGGLO_STICK, AGGLO_NO_CONTACT = 0, 1, 2
 
 
-@njit(cache=True)
+@hot
 def prepare_groups(g, coef):
     """Fill the derived groups kV0, kFC, kAd, kTM of g from its first six (agglo_prepare_groups in the C
     header)."""
@@ -78,7 +77,6 @@ def prepare_groups(g, coef):
     g[G_KTM] = coef[C_C0] * (1.0 + coef[C_CMU] * g[G_MU]) * g[G_EDRY] ** coef[C_CE]
 
 
-@njit(cache=True)
 def material_groups(m1, m2, kind2, phi_a, phi_v, edry_v, coef):
     """The size-independent groups (GROUP_NAMES) of a material pair (7-arrays
     ``agglo.materials.MATERIAL_FIELDS``) for body 2 of kind ``kind2``: computed once per call, not per impact.
@@ -96,7 +94,7 @@ def material_groups(m1, m2, kind2, phi_a, phi_v, edry_v, coef):
     return g
 
 
-@njit(cache=True, fastmath=True)
+@hot
 def geometry(r1, r2, kind2, rho1, rho2):
     """(R, m*, L) of one impact: contact radius, effective mass, orbit radius (inf on a flat wall)."""
     m1 = 4.0 / 3.0 * math.pi * rho1 * r1 * r1 * r1
@@ -109,7 +107,7 @@ def geometry(r1, r2, kind2, rho1, rho2):
     return R, m1 * m2 / (m1 + m2), r1 + r2
 
 
-@njit(cache=True)
+@hot
 def speeds(R, meff, L, g, coef):
     """(V_CN0, V_TM) of one impact geometry (agglo_speeds in the C header): V_CN0^2 = kV0 R^(4/3)/m* (that is
     Phi^2 F_C delta_C/m*), V_orb^2 = kFC R L/m* (F_C L/m*), Ad^2 = (V_CN0/V_orb)^2 = kAd R^(1/3)/L,
@@ -123,7 +121,7 @@ def speeds(R, meff, L, g, coef):
     return v0, g[G_KTM] * (g[G_KAD] * r3 / L) ** (0.5 * coef[C_CA]) * vorb
 
 
-@njit(cache=True)
+@hot
 def severity(vn, vt, v0, vtm, coef):
     """s = sqrt((vn/V_CN0)^2 + (vt/V_TM)^2)/(1 + b q), q = (vt/V_TM)^2/(...), for vn > 0 (stick <=> s < 1).
     Homogeneous of degree 1 in (vn, vt): along a ray V_CN(theta) = 1/severity(1, tan(theta), ...). Outside
@@ -145,7 +143,7 @@ def severity(vn, vt, v0, vtm, coef):
     return M * math.sqrt(d) / (1.0 + coef[C_B] * (w * w / d))
 
 
-@njit(cache=True)
+@hot
 def decide(vn, vt, v0, vtm, g, coef):
     """(stick, vn_out, vt_out) of one impact (agglo_decide in the C header; see the module docstring)."""
     if not vn > 0.0:                   # no approach: no contact, the body leaves untouched
@@ -160,13 +158,13 @@ def decide(vn, vt, v0, vtm, g, coef):
     return stick, (0.0 if stick else e_n * vn), (g[G_KSTICK] if stick else e_t) * vt
 
 
-@njit(cache=True)
+@hot
 def vcn_of(theta, v0, vtm, coef):
     """V_CN at impact angle theta (rad) of one impact geometry: the ray vt = vn tan(theta) meets s = 1."""
     return 1.0 / severity(1.0, math.tan(theta), v0, vtm, coef)
 
 
-@njit(cache=True)
+@hot
 def outcome_scalar(vn, vt, r1, r2, kind2, g, coef):
     """One impact: (stick, vn_out, vt_out); ``g`` from :func:`material_groups`. Call it from your own njit
     code (coupling.track does)."""
@@ -175,7 +173,7 @@ def outcome_scalar(vn, vt, r1, r2, kind2, g, coef):
     return decide(vn, vt, v0, vtm, g, coef)
 
 
-@njit(cache=True)
+@hot
 def check_one(vn, vt, r1, r2, kind2, acc):
     """The error code of one impact's inputs (OK if valid); for valid ones, widens the ranges in acc
     (r_min, r_max, ratio_min, R_min) that the domain warnings need."""
@@ -203,7 +201,6 @@ def new_ranges():
     return np.array([math.inf, 0.0, math.inf, math.inf])
 
 
-@njit(cache=True)
 def outcome_arrays(vn, vt, r1, r2, kind2, g, coef, speeds_out, stick, vn_out, vt_out, acc):
     """Vectorized over equal-length arrays vn, vt, r1, r2 (every impact its own radii; one material pair);
     serial, one core. ``speeds_out``: also the outgoing speeds (:func:`decide`); else only the stick flags

@@ -88,7 +88,7 @@ def dissipation_study(out):
         rows = []
         for a in ANGLES[:-1]:
             vc = agglo.critical_velocity(r2=r2, theta=a).v_c
-            r = agglo.collide(r2=r2, v=1.2 * vc, theta=a)
+            r = agglo.collide(r2=r2, v=1.2 * vc, theta=a, kernel="numba")
             E = r.energy
             rows.append([a] + [E["dissipated"][k] / E["initial"] for k in keys] + [E["kinetic_final"] / E["initial"]])
         res[name] = np.array(rows)

@@ -140,7 +140,7 @@ def run_point(point):
             from criteria.formula import head_on_vcn0_of
             v0 = float(head_on_vcn0_of(point["r1"], *criterion_args(point)))
             v = point["speed_factor"] * v0 / math.cos(math.radians(point["theta"]))
-            r = agglo.collide(v=v, theta=point["theta"], **kw)
+            r = agglo.collide(v=v, theta=point["theta"], kernel="numba", **kw)
             out.update(v=v, outcome=r.outcome, e_n=r.e_n, e_t=r.e_t, closure_error=r.energy["closure_error"],
                        v_post=r.v_post)
         out["status"] = "ok"

@@ -345,3 +345,28 @@ def test_fibre_flag_of_collide_critical_and_criterion(capsys):
     assert json.loads(capsys.readouterr().out)["outcome"] == "rebound"
     assert main(["criterion", "--vn", "0.05", "--r2", "fibre:0"]) == 2
     assert "the fibre radius is outside the allowed range (0, inf) m" in capsys.readouterr().err
+
+
+def test_small_calls_run_as_python_and_agree_with_the_compiled_loop():
+    """Up to criteria.formula.PLAIN_IMPACTS impacts run outcome_arrays as plain Python; more run it compiled.
+    The same impacts give the same decisions and speeds to round-off either way; a fresh process deciding one
+    impact does not import numba."""
+    import subprocess
+    import sys
+    from criteria.formula import PLAIN_IMPACTS
+    rng = np.random.default_rng(3)
+    n = PLAIN_IMPACTS
+    vn, vt = rng.uniform(0.0, 0.5, n), rng.uniform(0.0, 1.0, n)
+    r1, r2 = rng.uniform(0.5e-6, 20e-6, n), rng.uniform(0.5e-6, 20e-6, n)
+    for body in (r2, "wall", criteria.Fibre(r2)):
+        small = criteria.outcome(vn, vt, r1, body, check=False)
+        big = criteria.outcome(np.tile(vn, 3), np.tile(vt, 3), np.tile(r1, 3),
+                               np.tile(r2, 3) if body is r2 else (criteria.Fibre(np.tile(r2, 3))
+                                                                  if body != "wall" else body), check=False)
+        assert np.array_equal(small[0], big[0][:n]) and 0 < small[0].sum() < n
+        for a, b in zip(small[1:], big[1:]):
+            assert np.allclose(a, b[:n], rtol=1e-12, atol=0)
+    code = ("import sys, criteria; s = criteria.outcome(0.2, 0.1, 2e-6, 3e-6);"
+            "print('numba' in sys.modules, bool(s[0]))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out[0] == "False"

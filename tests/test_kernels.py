@@ -75,44 +75,85 @@ def test_layout_is_a_partition_of_each_array():
         L.declare("late", params=("X",))
 
 
+def decorated(tree, name):
+    """Top-level functions of a module's AST whose decorator is ``name`` or a call ``name(...)``."""
+    import ast
+    def is_(d):
+        return (isinstance(d, ast.Name) and d.id == name) or (isinstance(d, ast.Call) and isinstance(d.func, ast.Name)
+                                                               and d.func.id == name)
+    return [n for n in tree.body if isinstance(n, ast.FunctionDef) and any(is_(d) for d in n.decorator_list)]
+
+
 def cross_module_names(path):
-    """(function, names) of each ``@hot`` function of a module that reads a name imported from another module
-    (the contact layout ``L``, another module's helper or constant); math, numpy and numba are not counted."""
+    """(function, names) of each numba-cached (``@njit(cache=True)``) function of a module that reads a name
+    imported from another module (the contact layout ``L``, another module's helper or constant); math,
+    numpy and numba are not counted."""
     import ast
     tree = ast.parse(path.read_text())
     imported = set()
     for node in tree.body:
         if isinstance(node, (ast.Import, ast.ImportFrom)):
             imported |= {(a.asname or a.name).split(".")[0] for a in node.names}
-    imported -= {"math", "np", "numba", "njit", "prange", "hot", "hot_layout"}
+    imported -= {"math", "np", "numba", "njit", "prange", "hot"}
     out = []
-    for node in tree.body:
-        if isinstance(node, ast.FunctionDef) and any(isinstance(d, ast.Name) and d.id == "hot"
-                                                     for d in node.decorator_list):
-            names = {n.id for n in ast.walk(node) if isinstance(n, ast.Name)} & imported
-            if names:
-                out.append((node.name, sorted(names)))
+    for node in decorated(tree, "njit"):
+        names = {n.id for n in ast.walk(node) if isinstance(n, ast.Name)} & imported
+        if names:
+            out.append((node.name, sorted(names)))
     return out
 
 
-def test_helpers_that_read_the_layout_are_not_cached_on_their_own(tmp_path):
-    """numba checks a cached function only against its own file: a law reading slot indices of the layout
-    (assembled from every law's declarations) would load code compiled for an older layout when another law
-    added a slot. Such helpers are ``hot_layout`` (compiled inside each kernel, under the kernel's key)."""
+def test_cached_engine_functions_read_only_their_own_module(tmp_path):
+    """numba checks a cached function only against its own file: one that read the slot indices of the layout
+    (assembled from every law's declarations) or inlined another module's helper would load code compiled
+    for older sources. So the engine's cached functions use only their own module; the helpers are ``@hot``
+    (compiled into each kernel, which is cached under a key covering all its sources)."""
     files = sorted(_PKG.glob("*.py")) + sorted((_PKG / "contact").glob("*.py"))
     offenders = [(f.name, fn, names) for f in files for fn, names in cross_module_names(f)]
     assert offenders == []
-    planted = "from . import layout as L\nfrom ..jit import hot\n\n\n@hot\ndef f(p):\n    return p[L.P_R]\n"
+    planted = "from . import layout as L\nfrom ..jit import njit\n\n\n@njit(cache=True)\ndef f(p):\n    return p[L.P_R]\n"
     probe = tmp_path / "probe.py"
     probe.write_text(planted)
     assert cross_module_names(probe) == [("f", ["L"])]          # the check sees a planted offender
-    probe.write_text(planted.replace("@hot\n", "@hot_layout\n"))
+    probe.write_text(planted.replace("@njit(cache=True)\n", "@hot\n"))
     assert cross_module_names(probe) == []
 
 
-def test_the_template_compiles_the_layout_reading_parameter_fill_uncached():
-    """fill_params (agglo/contact/params.py) writes P_* slots; the kernels wrap it, so it must be wrapped
-    with hot_layout: a cached wrap would be checked against params.py alone."""
-    from agglo.contact import params
-    assert "L.P_" in (_PKG / "contact" / "params.py").read_text() and params.fill_params
-    assert "fill_params = hot_layout(" in (_PKG / "templates" / "many.py").read_text()
+def test_hot_helpers_are_plain_functions_with_no_cache_of_their_own():
+    """Every ``@hot`` function of the engine and of the criterion is the plain Python function (callable
+    without numba: a single collision or decision runs as Python) and, once numba is loaded, is registered
+    for numba code: compiling a caller that uses one works, and gives what Python gives."""
+    import ast
+    import importlib
+    import types
+    import numpy as np
+    files = sorted(_PKG.glob("*.py")) + sorted((_PKG / "contact").glob("*.py")) + \
+        sorted((_PKG.parent / "criteria").glob("*.py"))
+    seen = 0
+    for f in files:
+        if "@hot" not in f.read_text():
+            continue
+        tree = ast.parse(f.read_text())
+        rel = f.relative_to(_PKG.parent).with_suffix("")
+        mod = importlib.import_module(".".join(rel.parts))
+        for node in decorated(tree, "hot"):
+            fn = getattr(mod, node.name)
+            assert isinstance(fn, types.FunctionType), (f.name, node.name)
+            seen += 1
+    assert seen > 40
+    from agglo.contact.params import jkr_scales
+    from agglo.jit import njit
+    call = njit(lambda R: jkr_scales(R, 1e10, 0.015))
+    assert np.allclose(call(2.5e-6), jkr_scales(2.5e-6, 1e10, 0.015), rtol=1e-14, atol=0)
+
+
+def test_an_interpreted_kernel_is_the_same_text_with_njit_a_no_op(tmp_path):
+    """generate(..., interpreted=True): the pair template's text, njit bound to agglo.jit.interpreted_njit;
+    a template with prange is refused (the interpreted stand-in has no prange)."""
+    from agglo.kernels import generate
+    py = generate("pair", DEFAULT_SELECTION, interpreted=True, IS_WALL=False)
+    nb = generate("pair", DEFAULT_SELECTION, IS_WALL=False)
+    assert py.run.__module__ != nb.run.__module__ and not hasattr(py.run, "signatures")
+    assert hasattr(nb.run, "signatures")
+    with pytest.raises(TemplateError, match="interpreted kernel needs"):
+        generate("many", DEFAULT_SELECTION, {"flow": FLOWS["uniform"]}, interpreted=True, **MANY)

@@ -174,3 +174,61 @@ def test_extreme_cases_run_or_refuse_never_nan():
         assert np.all(np.isfinite(d["v_post"])) and np.all(np.isfinite(d["omega_post"])), c
         assert np.isfinite(r.e_n) and np.isfinite(r.energy["closure_error"]), c
         assert abs(r.energy["closure_error"]) < 1e-3, c
+
+
+@pytest.mark.parametrize("wall,v,theta,spin,sel", [
+    (False, 0.5, 0.0, 0.0, {}), (False, 0.1, 0.0, 0.0, {}), (False, 0.6, 50.0, 2e4, {}),
+    (True, 0.8, 30.0, 0.0, {}), (False, 0.5, 40.0, 0.0, dict(rolling=False, twisting=False)),
+    (True, 0.05, 60.0, -1e4, dict(damping=False)),
+])
+def test_interpreted_pair_kernel_agrees_with_the_compiled_one(wall, v, theta, spin, sel):
+    """The plain-Python run of the pair kernel (a process's first collisions, agglo.pair.INTERPRETED_BUDGET_S)
+    against the numba run of the same text: same step count and outcome; states, tallies and outputs equal to
+    round-off (libm and numpy's Python functions against numba's own)."""
+    from agglo.pair import HISTORY_COLUMNS, NO, NT, PairSetup
+    s = PairSetup.make(r2="wall" if wall else 2.5e-6, **sel)
+    X0, V0, W0 = s.initial_state(v, theta, np.array([0.0, 0.0, spin]), np.zeros(3))
+    rad = np.array([s.r1, 0.0 if wall else s.r2])
+    res = []
+    for kern in (s.kernel(interpreted=True), s.kernel()):
+        X, V, W = X0.copy(), V0.copy(), W0.copy()
+        out, tally, rec = np.zeros(NO), np.zeros(NT), np.zeros((50, len(HISTORY_COLUMNS)))
+        kern(X, V, W, s.inertia[0], s.inertia[1], rad, s.p, 3e-10, 2e-6, 10 ** 5, 10, rec, tally, out)
+        res.append((X, V, W, out, tally, rec))
+    (Xp, Vp, Wp, op, tp, rp), (Xn, Vn, Wn, on, tn, rn) = res
+    from agglo.pair_layout import O_STATUS, O_STEPS
+    assert op[O_STEPS] == on[O_STEPS] > 20 and op[O_STATUS] == on[O_STATUS]
+    for a, b in ((Xp, Xn), (Vp, Vn), (Wp, Wn), (op, on), (tp, tn), (rp, rn)):
+        assert np.allclose(a, b, rtol=1e-9, atol=1e-12 * np.abs(b).max())
+
+
+def test_a_process_runs_its_first_collisions_without_numba():
+    """A fresh process: agglo.collide runs as plain Python (numba is not imported) and gives the numba
+    result; after INTERPRETED_BUDGET_S of such runs it loads the compiled kernel."""
+    import subprocess
+    import sys
+    code = ("import sys, agglo, agglo.pair as P\n"
+            "a = agglo.collide(v=0.5, theta=20)\n"
+            "first = 'numba' in sys.modules\n"
+            "P.INTERPRETED_BUDGET_S = 0.0\n"
+            "b = agglo.collide(v=0.5, theta=20)\n"
+            "print(first, 'numba' in sys.modules, repr(a.e_n), repr(b.e_n), a.steps, b.steps, a.compile_time_s)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out[:2] == ["False", "True"]
+    assert float(out[2]) == pytest.approx(float(out[3]), rel=1e-9) and out[4] == out[5]
+    assert float(out[6]) == 0.0
+
+
+def test_a_collision_longer_than_the_budget_is_run_again_compiled(monkeypatch):
+    """A run that would pass the rest of the plain-Python budget is cut there and run by the numba kernel:
+    the result is the full collision."""
+    import agglo.pair as P
+    ref = agglo.collide(v=0.5)
+    monkeypatch.setattr(P, "numba_loaded", lambda: False)
+    monkeypatch.setattr(P, "_interpreted_spent", [0.0])
+    monkeypatch.setattr(P, "INTERPRETED_BUDGET_S", 20 * P.PY_STEP_COST_S)     # a 20-step cap
+    r = agglo.collide(v=0.5)
+    assert r.steps == ref.steps > 20 and r.e_n == ref.e_n
+    monkeypatch.setattr(P, "INTERPRETED_BUDGET_S", 10 ** 4 * P.PY_STEP_COST_S)
+    r2 = agglo.collide(v=0.5)
+    assert r2.steps == ref.steps and r2.e_n == pytest.approx(ref.e_n, rel=1e-9) and P._interpreted_spent[0] > 0

@@ -151,6 +151,47 @@ def test_renumbering_run_equals_plain_run_by_id():
     assert b.energy()["closure_error"] == pytest.approx(a.energy()["closure_error"], rel=1e-6, abs=1e-9)
 
 
+def test_contact_order_spreads_runs_of_contacts_evenly():
+    """agglo.engine.contact_order: a permutation; the bonded pairs come in at most one run per block, each of
+    their even share (within one), so each half of the list (each of two threads) holds half of them; each
+    part (bonded, apart) keeps key order."""
+    from agglo.engine import contact_order
+    from agglo.partition import PB
+    rng = np.random.default_rng(2)
+    for n, frac in ((0, 0.2), (1, 1.0), (300, 0.0), (5000, 0.2), (5000, 0.9), (777, 0.5), (20000, 0.02)):
+        bond = rng.random(n) < frac
+        perm = contact_order(bond)
+        assert sorted(perm.tolist()) == list(range(n))
+        b = bond[perm]
+        assert np.all(np.diff(perm[b]) > 0) and np.all(np.diff(perm[~b]) > 0)
+        nb, share = max(1, (n + PB - 1) // PB), bond.sum() / max(1, (n + PB - 1) // PB)
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], b.astype(int), [0]])))
+        runs = edges[1::2] - edges[::2]
+        assert len(runs) <= nb
+        if 0 < bond.sum() and (~bond).sum() >= nb:
+            assert np.all(np.abs(runs - share) <= 1)
+        assert abs(int(b[:n // 2].sum()) - bond.sum() / 2) <= share + 1
+
+
+def test_run_with_contacts_first_equals_key_order_by_pair():
+    """System.bonded_first (contacts first at each build, the default) against plain key order: the same
+    bonds and, particle by particle, the same state to the reordering of the force sums."""
+    a, b = bonded_box(seed=5), bonded_box(seed=5)
+    a.bonded_first = False
+    a.run(800)
+    b.run(800)
+    assert a.rebuilds > 1 and a.contacts() > 50
+    assert bond_set(a) == bond_set(b)
+    edge = float(a.Lb[0])
+    dx = b.x - a.x
+    dx -= edge * np.round(dx / edge)
+    assert np.abs(dx).max() < 1e-12 * edge
+    assert np.abs(b.v - a.v).max() < 1e-9 * a.v.std()
+    assert b.energy()["closure_error"] == pytest.approx(a.energy()["closure_error"], rel=1e-6, abs=1e-9)
+    key = lambda s: s.pairs[:, 0] * s.N + s.pairs[:, 1]
+    assert np.all(np.diff(key(a)) > 0) and not np.all(np.diff(key(b)) > 0)      # the orders really differ
+
+
 class Alternating(ThreadChooser):
     """Switches between all threads and one every stretch, whatever the timing."""
 

@@ -16,7 +16,7 @@ Either way :func:`dry_restitution` reports the realized value. e0 = 1 means no d
 import functools
 import math
 
-from ..jit import hot, hot_layout
+from ..jit import hot
 
 from . import layout as L
 
@@ -27,6 +27,7 @@ L.declare('damping', params=('EEFF', 'MEFF', 'ALPHA'),
 DAMPING_MASS = ("effective", "particle")
 
 
+@hot
 def alpha_of_e(e0):
     """alpha(e0) of the seed's sixth-order fit; exactly 0 for e0 = 1 (the fit gives 3e-4 there)."""
     if e0 >= 1.0:
@@ -93,7 +94,7 @@ def _integrate_dry(alpha_eff):
     return float(-sol.y_events[0][0][1])
 
 
-@hot_layout
+@hot
 def damping_viscous(p, a, vn, g):
     eta = p[L.P_ALPHA] * math.sqrt(p[L.P_MEFF] * 4.0 / 3.0 * p[L.P_EEFF] * a)
     g[L.G_ETA] = eta

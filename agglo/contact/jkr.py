@@ -32,7 +32,7 @@ and twisting laws.
 """
 import math
 
-from ..jit import hot, hot_layout
+from ..jit import hot
 
 from . import layout as L
 
@@ -44,6 +44,7 @@ L.declare('normal', params=('R', 'EEFF', 'GAMMA', 'FC', 'A0', 'DC', 'C', 'K2', '
 BREAK_MODES = ("overlap", "pulloff_force")
 
 
+@hot
 def jkr_scales(R, E, gamma):
     """JKR scales (the seed's Eq. 2): F_C = 3 pi gamma R, a0 = (9 pi gamma R^2/E*)^(1/3),
     delta_C = a0^2/(2 6^(1/3) R). Plain arithmetic: works on floats, numpy arrays and under numba."""
@@ -51,8 +52,6 @@ def jkr_scales(R, E, gamma):
     a0 = (9.0 * math.pi * gamma * R * R / E) ** (1.0 / 3.0)
     return FC, a0, a0 * a0 / (2.0 * 6.0 ** (1.0 / 3.0) * R)
 
-
-jkr_scales_nb = hot(jkr_scales)      # the same function, for numba code
 
 
 def bond_reach(R, E, gamma):
@@ -133,7 +132,7 @@ def landmarks(R, E, gamma, break_at="overlap"):
                 a_break=p[L.P_ABREAK], delta_break=p[L.P_DBREAK], U0=p[L.P_U0], U_break=p[L.P_UBREAK], s_b=p[L.P_SB])
 
 
-@hot_layout
+@hot
 def normal_jkr(p, h, delta, g):
     """Normal slot: contact radius, elastic force (repulsive > 0), the critical normal force of the
     friction limits |F_ne + 2 F_C| (Marshall 2009: adhesion lets a contact carry friction at zero load) and

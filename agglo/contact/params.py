@@ -3,17 +3,19 @@
 fill a contact's parameters when it forms (radii differ from pair to pair). One implementation."""
 import math
 
-from .jkr import jkr_scales, jkr_scales_nb, potential_raw, turning_root
+from ..jit import hot
+from .jkr import jkr_scales, potential_raw, turning_root
 from . import layout as L
 
 
-__all__ = ["fill_params", "jkr_scales", "jkr_scales_nb"]
+__all__ = ["fill_params", "jkr_scales"]
 
 
+@hot
 def fill_params(p, R, meff, E, G, gamma, mu, xi, alpha, break_at_overlap):
     c = 2.0 * math.sqrt(math.pi * gamma / E)
     K2 = 4.0 * math.sqrt(math.pi * gamma * E)
-    FC, a0, dC = jkr_scales_nb(R, E, gamma)
+    FC, a0, dC = jkr_scales(R, E, gamma)
     a_touch = a0 * (2.0 / 3.0) ** (2.0 / 3.0)
     a_break = a0 * (6.0 ** (-2.0 / 3.0) if break_at_overlap else 0.5 ** (2.0 / 3.0))
     p[L.P_R], p[L.P_EEFF], p[L.P_GEFF], p[L.P_MEFF], p[L.P_GAMMA] = R, E, G, meff, gamma

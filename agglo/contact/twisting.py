@@ -10,7 +10,7 @@ its trial and the rest of the limit sits in the dashpot slot (a reset never leng
 stiffness-change work (G_SQ) from :func:`.sliding.spring_step_energy`; all of it, the dashpot's work
 included, is tallied as ``twisting``.
 """
-from ..jit import hot, hot_layout
+from ..jit import hot
 
 from .sliding import spring_step_energy
 
@@ -21,7 +21,7 @@ L.declare('twisting', params=('GEFF', 'MU'),
           output=('FCRIT', 'ETA', 'MQS', 'MQD', 'UQ', 'DTWIST', 'SQ'))
 
 
-@hot_layout
+@hot
 def twisting_spring(p, h, a, n, wrel, wrel_drift, dt, g):
     k = 4.0 * p[L.P_GEFF] * a ** 3
     k_old = 4.0 * p[L.P_GEFF] * h[L.H_A] ** 3

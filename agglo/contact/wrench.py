@@ -10,7 +10,7 @@ pair is then: normal ``-F vn``; tangential ``F_t . vs`` (spring, dashpot, and th
 slipping contact, G_FTF, each in its slot); rolling ``M_R . wrel``; twisting ``M_Q (wrel . n)``.
 Both engines use exactly these two functions, so the kinematics and the energy tallies cannot drift apart.
 """
-from ..jit import hot, hot_layout
+from ..jit import hot
 
 from . import layout as L
 
@@ -56,7 +56,7 @@ def relative_kinematics(n, arm_i, arm_j, vi, vj, wi, wj, vs, wrel):
     return vn
 
 
-@hot_layout
+@hot
 def body_wrench(g, n, arm_i, arm_j, F, Ti, Tj):
     """Force on i (j gets -F) and the torques on i and j from the generalized forces g."""
     fn = g[L.G_FNE] + g[L.G_FND]
@@ -74,7 +74,7 @@ def body_wrench(g, n, arm_i, arm_j, F, Ti, Tj):
         Tj[d] = arm_j * c - m
 
 
-@hot_layout
+@hot
 def mechanism_powers(g, n, vn, vs, wrel, P):
     """Power of each mechanism's generalized force against the given relative kinematics."""
     P[W_NEL] = -g[L.G_FNE] * vn

@@ -14,27 +14,21 @@ JKR hysteresis and the energy left in its springs at a break.
 import math
 
 import numpy as np
-from numba import njit, prange
-
-from agglo.jit import hot, hot_layout
+from agglo.jit import hot, njit, prange
 
 from BOUND_BY_GENERATOR import (BREAK_OVERLAP, DAMP_FACTOR, FINITE_RE, HAS_BODY, HAS_BROWNIAN, HAS_DRAG, HAS_GRAVITY,
                                 HAS_WALLS, LAMMPS_REGION_WALLS, flow, law)
 from agglo.contact import layout as L
-from agglo.contact.damping import alpha_of_e as _alpha_py
-from agglo.contact.params import fill_params as _fill_py
+from agglo.contact.damping import alpha_of_e
+from agglo.contact.params import fill_params
 from agglo.contact.wrench import NW as NMECH, body_wrench, mechanism_powers, relative_kinematics, sphere_arms, wall_arm
-from agglo.fluid import K_B, cunningham_nb, normal_deviate
+from agglo.fluid import K_B, cunningham, normal_deviate
 from agglo.materials import M_E, M_E0, M_GAMMA, M_MU, M_NU, M_RHO, M_XI
-from agglo.materials import effective_pair as _eff_py
+from agglo.materials import effective_pair
 from agglo.partition import PB, min_image
 from agglo.state import (GAS_MFP, GAS_MU, GAS_RHO, GAS_T, R_HYST, R_SPRING, S_ROLL, S_SLIDE, S_STIFF, S_TWIST,
                          TRAV_BOUND, TRAV_REBUILD, W_BODY)
-from agglo.walls import CYLINDER, lammps_region_wall_nb, wall_contact, wall_gap
-
-fill_params = hot_layout(_fill_py)      # reads the layout: see agglo.jit
-effective_pair = hot(_eff_py)
-alpha_of_e = hot(_alpha_py)
+from agglo.walls import CYLINDER, lammps_region_wall, wall_contact, wall_gap
 
 
 @hot
@@ -262,7 +256,7 @@ def particle_pass(P, C, W, dbuf, E, step, dt, kick, drift, power):
                             continue
                         form_contact(p, hh, g, r[i], mp[mat[i]], math.inf, mp[wmat[s]], rc)
                         if LAMMPS_REGION_WALLS:
-                            if lammps_region_wall_nb(wgeom[s]):
+                            if lammps_region_wall(wgeom[s]):
                                 break_at_zero_overlap(p)
                         new = True
                     ai = wall_arm(r[i], rc, delta)
@@ -285,7 +279,7 @@ def particle_pass(P, C, W, dbuf, E, step, dt, kick, drift, power):
                     fb[i, k] += m * gvec[k]
             if HAS_DRAG:
                 flow(x[i], fp, grid, u)
-                cc = cunningham_nb(r[i], gas[GAS_MFP])
+                cc = cunningham(r[i], gas[GAS_MFP])
                 f = 1.0
                 if FINITE_RE:
                     rel = math.sqrt((u[0] - vp0) ** 2 + (u[1] - vp1) ** 2 + (u[2] - vp2) ** 2)
@@ -295,7 +289,7 @@ def particle_pass(P, C, W, dbuf, E, step, dt, kick, drift, power):
                 fb[i, 1] += zeta * f * (u[1] - vp1)
                 fb[i, 2] += zeta * f * (u[2] - vp2)
             if HAS_BROWNIAN:
-                cc = cunningham_nb(r[i], gas[GAS_MFP])
+                cc = cunningham(r[i], gas[GAS_MFP])
                 amp = math.sqrt(2.0 * K_B * gas[GAS_T] * 6.0 * math.pi * gas[GAS_MU] * r[i] / cc / dt)
                 for k in range(3):
                     fb[i, k] += amp * normal_deviate(seed, step, i, k)

@@ -5,7 +5,7 @@ module-level function."""
 import math
 
 import numpy as np
-from numba import njit
+from agglo.jit import njit
 
 from BOUND_BY_GENERATOR import IS_WALL, law
 
