@@ -151,7 +151,8 @@ class CriterionModel:
         self.scene, self.always_stick = scene, bool(always_stick)
         self.wgeom = np.array(scene.walls, np.float64).reshape(-1, 8)
         self.wmat = np.array(scene.wall_mats, np.int64)
-        self.flow = FLOWS[scene.flow or "uniform"]
+        from agglo.jit import compiled
+        self.flow = compiled(FLOWS[scene.flow or "uniform"])     # passed to the kernel: a compiled function
         self.fp = np.asarray(scene.flow_params, np.float64) if scene.flow else np.zeros(3)
         self.grid = np.asarray(scene.grid, np.float64) if scene.grid is not None else np.zeros((2, 2, 2, 3))
         self.gas = np.asarray(scene.gas, np.float64)

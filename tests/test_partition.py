@@ -45,7 +45,12 @@ def test_history_survives_rebuild():
     hist = np.arange(8.0).reshape(4, 2)
     new = np.array([[0, 3], [1, 4], [2, 5], [3, 6], [4, 7]])
     out = np.empty((5, 2))
-    carry_history(old, hist, new, 8, out)
+    carry_history(old, np.arange(4), hist, new, 8, np.arange(5), out)
     assert out.tolist() == [[0, 1], [0, 0], [4, 5], [0, 0], [6, 7]]
+    # an old list in any order (old_order gives its key order) into new rows placed by new_pos
+    shuffle = np.array([2, 0, 3, 1])
+    pos = np.array([4, 0, 3, 1, 2])
+    carry_history(old[shuffle], np.argsort(shuffle), hist[shuffle], new, 8, pos, out)
+    assert out.tolist() == [[0, 0], [0, 0], [6, 7], [4, 5], [0, 1]]
     start, idx, sgn = particle_pairs(new, 8)
     assert list(idx[start[4]:start[5]]) == [1, 4] and list(sgn[start[4]:start[5]]) == [-1, 1]

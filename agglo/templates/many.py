@@ -232,16 +232,29 @@ def particle_pass(P, C, W, dbuf, E, step, dt, kick, drift, power):
                     v2 += v[i, k] * v[i, k]
                 vmax2 = max(vmax2, v2)
                 continue
+            bonds = 0
             for t in range(csr_start[i], csr_start[i + 1]):
                 q = csr_idx[t]
                 if not pbond[q]:
                     continue        # apart: its pf, pti, ptj are zero (one byte read instead of three rows)
+                bonds += 1
                 if csr_sgn[t] > 0:
                     f0, f1, f2 = f0 + pf[q, 0], f1 + pf[q, 1], f2 + pf[q, 2]
                     t0, t1, t2 = t0 + pti[q, 0], t1 + pti[q, 1], t2 + pti[q, 2]
                 else:
                     f0, f1, f2 = f0 - pf[q, 0], f1 - pf[q, 1], f2 - pf[q, 2]
                     t0, t1, t2 = t0 + ptj[q, 0], t1 + ptj[q, 1], t2 + ptj[q, 2]
+            if not (HAS_WALLS or HAS_BODY) and bonds == 0 and F[i, 0] == 0.0 and F[i, 1] == 0.0 and F[i, 2] == 0.0 \
+                    and T[i, 0] == 0.0 and T[i, 1] == 0.0 and T[i, 2] == 0.0:
+                # no force now and none the step before: v and w do not change, F = T = 0 stay; only the
+                # drift (the same numbers as the full kick, without writing v, w, F, T). Most listed particles
+                # of a contact-poor state take this path.
+                v2 = 0.0
+                for k in range(3):
+                    x[i, k] = wrap(x[i, k] + v[i, k] * cx, lo[k], Lb[k], periodic[k])
+                    v2 += v[i, k] * v[i, k]
+                vmax2 = max(vmax2, v2)
+                continue
             if HAS_WALLS:
                 for s in range(wgeom.shape[0]):
                     hh = wh[i, s]
