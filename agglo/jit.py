@@ -63,11 +63,15 @@ _COMPILED = {}
 
 
 def compiled(fn, **options):
-    """``njit(cache=True, **options)(fn)``, made once per function: the numba kernel of a plain loop that
-    small calls run as Python (criteria.formula.outcome)."""
+    """``njit(cache=True, **options)`` of plain function ``fn``, made once per function: the numba kernel of a
+    loop that small calls run as Python (criteria.formula.outcome), or a helper passed to a kernel as an
+    argument. Compiled from the copy of fn's module that :func:`agglo.kernels.load_module` imports, so its
+    cache covers the helpers of other modules it compiles in."""
     key = (fn, tuple(sorted(options.items())))
     if key not in _COMPILED:
-        _COMPILED[key] = load_numba().njit(cache=True, **options)(fn)
+        from .kernels import load_module
+        same = getattr(load_module(fn.__module__), fn.__name__)
+        _COMPILED[key] = load_numba().njit(cache=True, **options)(same)
     return _COMPILED[key]
 
 

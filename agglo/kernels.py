@@ -108,23 +108,28 @@ def module_source(engine, sel, constants, functions=None, root=_PKG):
     return "\n".join(lines) + "\n\n" + law + "\n\n" + eng
 
 
+PACKAGES = ("agglo", "criteria", "coupling")     # the distribution's packages, side by side
+
+
 def _module_file(module, root):
-    """The file of agglo module ``module`` (dotted) under package folder ``root``, or None."""
+    """The file of module ``module`` (dotted) of one of our PACKAGES, with the agglo package folder at
+    ``root`` (the others beside it), or None."""
     parts = module.split(".")
-    if parts[0] != "agglo":
+    if parts[0] not in PACKAGES:
         return None
-    base = root.joinpath(*parts[1:])
+    base = root.parent.joinpath(*parts) if parts[0] != "agglo" else root.joinpath(*parts[1:])
     for f in (base.with_suffix(".py"), base / "__init__.py"):
         if f.is_file():
             return f
     return None
 
 
-def kernel_sources(src, root=_PKG):
-    """The agglo source files a kernel module of text ``src`` is built from: every agglo module it imports,
-    transitively, with the ``__init__`` of each package on the way, and the generator itself."""
+def kernel_sources(src, root=_PKG, package="agglo"):
+    """The source files a kernel module of text ``src`` (in ``package``, for its relative imports) is built
+    from: every module of our PACKAGES it imports, transitively, with the ``__init__`` of each package on
+    the way, and the generator itself."""
     seen = {root / "kernels.py"}
-    todo = [("agglo._kernel", src)]
+    todo = [(f"{package}._kernel", src)]
     while todo:
         name, text = todo.pop()
         pkg = name.rsplit(".", 1)[0]
@@ -152,12 +157,43 @@ def kernel_sources(src, root=_PKG):
     return sorted(seen)
 
 
-def kernel_key(src, root=_PKG):
+def kernel_key(src, root=_PKG, package="agglo"):
     """Hash of a kernel module's text and of the sources it is built from (:func:`kernel_sources`)."""
     h = hashlib.sha256(src.encode())
-    for f in kernel_sources(src, root):
-        h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes())
+    for f in kernel_sources(src, root, package):
+        h.update(f.relative_to(root.parent).as_posix().encode() + b"\0" + f.read_bytes())
     return h.hexdigest()[:16]
+
+
+def _import_cached(name, src, package=None):
+    """Write ``src`` to the cache folder as ``name``.py (atomically, if not there already) and import it (as
+    a submodule of ``package`` if given, so its relative imports resolve)."""
+    path = cache_dir() / f"{name}.py"
+    if not path.exists() or path.read_text() != src:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".part")
+        with os.fdopen(fd, "w") as f:
+            f.write(src)
+        os.replace(tmp, path)
+    full = f"{package}.{name}" if package else name
+    spec = importlib.util.spec_from_file_location(full, path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[full] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def load_module(name):
+    """A copy of module ``name`` (dotted, one of our PACKAGES) imported from the cache folder under a name
+    that carries the hash of its text and of every source it imports (:func:`kernel_key`), for modules whose
+    numba-cached functions compile in helpers of other modules. numba checks a cached function only against
+    its own file; the copy's file changes whenever any of those sources does, so its cache is never stale.
+    Use the copy's functions (``load_module(__name__).f``); loaded once per process."""
+    if name not in _MODULES:
+        src = pathlib.Path(importlib.util.find_spec(name).origin).read_text()
+        package = name.rsplit(".", 1)[0]
+        key = kernel_key(src, package=package)
+        _MODULES[name] = _import_cached(f"agglo_module_{name.replace('.', '_')}_{key}", src, package)
+    return _MODULES[name]
 
 
 def generate(engine, sel, functions=None, interpreted=False, **constants):
@@ -177,16 +213,6 @@ def generate(engine, sel, functions=None, interpreted=False, **constants):
             raise TemplateError(f"template {engine}.py: an interpreted kernel needs one {numba_line.strip()!r} "
                                 "and no prange")
         src = src.replace(numba_line, "from agglo.jit import interpreted_njit as njit\n")
-    name = f"agglo_kernel_{engine}{'_py' if interpreted else ''}_{kernel_key(src)}"
-    path = cache_dir() / f"{name}.py"
-    if not path.exists() or path.read_text() != src:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".part")
-        with os.fdopen(fd, "w") as f:
-            f.write(src)
-        os.replace(tmp, path)
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
+    mod = _import_cached(f"agglo_kernel_{engine}{'_py' if interpreted else ''}_{kernel_key(src)}", src)
     _MODULES[key] = mod
     return mod

@@ -316,7 +316,9 @@ def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gra
     nr = np.zeros((n, len(names)), np.int64)
     t_setup = perf_counter() - wall0
     t0 = perf_counter()
-    _track(x, v, cell, d, tau, float(t_end), float(dt), U, np.asarray(gravity, float), mesh.cf_ptr, mesh.cf_face, mesh.cf_sign, mesh.Cf, mesh.nf, mesh.other,
+    from agglo.kernels import load_module
+    kernels = load_module(__name__)          # _track compiles in criteria.kernel: see load_module
+    kernels._track(x, v, cell, d, tau, float(t_end), float(dt), U, np.asarray(gravity, float), mesh.cf_ptr, mesh.cf_face, mesh.cf_sign, mesh.Cf, mesh.nf, mesh.other,
            mesh.kind, wall_groups, wall_rc, coef, state, patch, ns, nr,
            int(max_crossings))
     t_track = perf_counter() - t0

@@ -171,7 +171,8 @@ class CriterionModel:
         self.n_next = np.zeros(1, np.int64)
         self.ci, self.cj = np.zeros(N, np.int64), np.zeros(N, np.int64)
         self.ncon = np.zeros(1, np.int64)
-        from criteria.collisions_kernel import NCOUNT
+        from agglo.kernels import load_module
+        NCOUNT = load_module("criteria.collisions_kernel").NCOUNT
         self.counts = np.zeros(NCOUNT, np.int64)
         self.rdep = np.zeros(1)
         # deposit grid over the domain
@@ -271,7 +272,8 @@ class CriterionModel:
         return self.step * self.h
 
     def advance(self, nsteps):
-        from criteria.collisions_kernel import advance
+        from agglo.kernels import load_module
+        advance = load_module("criteria.collisions_kernel").advance
         sc = self.scene
         self.mark[:] = 0
         self.step = advance(int(nsteps), self.step, self.h, self.t_inject, self.n_next, self.x, self.v, self.r,
@@ -292,7 +294,8 @@ class CriterionModel:
         return DepositView(self)
 
     def event_counts(self):
-        from criteria import collisions_kernel as K
+        from agglo.kernels import load_module
+        K = load_module("criteria.collisions_kernel")
         c = self.counts
         return dict(events=int(c[K.C_EVENTS]), sticks_on_walls=int(c[K.C_STICK_WALL]),
                     sticks_on_deposit=int(c[K.C_STICK_PART]), rebounds=int(c[K.C_REBOUND]),
@@ -347,7 +350,8 @@ class CriterionRun:
         return os.path.join(self.out, "checkpoint.h5")
 
     def injected(self):
-        from criteria.collisions_kernel import C_INJECTED
+        from agglo.kernels import load_module
+        C_INJECTED = load_module("criteria.collisions_kernel").C_INJECTED
         return int(self.model.counts[C_INJECTED])
 
     def run(self):

@@ -1,5 +1,6 @@
 """The kernel generator: templates' declared names are checked, the cache key covers only a kernel's sources,
 and the contact layout assembled from the laws' declarations is a partition of each array."""
+import pathlib
 import shutil
 
 import pytest
@@ -106,11 +107,16 @@ def cross_module_names(path):
 def test_cached_engine_functions_read_only_their_own_module(tmp_path):
     """numba checks a cached function only against its own file: one that read the slot indices of the layout
     (assembled from every law's declarations) or inlined another module's helper would load code compiled
-    for older sources. So the engine's cached functions use only their own module; the helpers are ``@hot``
-    (compiled into each kernel, which is cached under a key covering all its sources)."""
-    files = sorted(_PKG.glob("*.py")) + sorted((_PKG / "contact").glob("*.py"))
-    offenders = [(f.name, fn, names) for f in files for fn, names in cross_module_names(f)]
-    assert offenders == []
+    for older sources. So the cached functions of the three packages use only their own module (the helpers
+    are ``@hot``, compiled into each kernel, which is cached under a key covering all its sources), except in
+    the two modules that are run only through a copy keyed by all their sources (agglo.kernels.load_module)."""
+    files = sorted(_PKG.glob("*.py")) + sorted((_PKG / "contact").glob("*.py")) + \
+        sorted((_PKG.parent / "criteria").glob("*.py")) + sorted((_PKG.parent / "coupling").glob("*.py"))
+    offenders = {f.name for f in files if cross_module_names(f)}
+    # these two are run only through their copy (agglo.kernels.load_module), keyed by all their sources
+    assert offenders == {"collisions_kernel.py", "track.py"}
+    assert 'load_module("criteria.collisions_kernel")' in (_PKG.parent / "criteria" / "collisions.py").read_text()
+    assert "kernels._track(" in (_PKG.parent / "coupling" / "track.py").read_text()
     planted = "from . import layout as L\nfrom ..jit import njit\n\n\n@njit(cache=True)\ndef f(p):\n    return p[L.P_R]\n"
     probe = tmp_path / "probe.py"
     probe.write_text(planted)
@@ -157,3 +163,29 @@ def test_an_interpreted_kernel_is_the_same_text_with_njit_a_no_op(tmp_path):
     assert hasattr(nb.run, "signatures")
     with pytest.raises(TemplateError, match="interpreted kernel needs"):
         generate("many", DEFAULT_SELECTION, {"flow": FLOWS["uniform"]}, interpreted=True, **MANY)
+
+
+def test_a_loaded_module_copy_is_keyed_by_every_source_it_compiles_in(tmp_path):
+    """agglo.kernels.load_module: the criterion-collision kernels (criteria/collisions_kernel.py) compile in
+    criteria.kernel's helpers, so their copy's key changes when criteria/kernel.py does (numba alone would
+    keep loading the stale cache of the unchanged file), and not when an unrelated module does."""
+    from agglo.kernels import cache_dir, load_module
+    root = tmp_path / "agglo"
+    for pkg in ("agglo", "criteria", "coupling"):
+        shutil.copytree(_PKG.parent / pkg, tmp_path / pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    src = (tmp_path / "criteria" / "collisions_kernel.py").read_text()
+    names = {f.relative_to(tmp_path).as_posix() for f in kernel_sources(src, root, "criteria")}
+    assert {"criteria/kernel.py", "criteria/__init__.py", "agglo/fluid.py", "agglo/jit.py"} <= names
+    assert not names & {"agglo/cli.py", "agglo/run.py", "coupling/track.py"}
+    key = kernel_key(src, root, "criteria")
+    with open(tmp_path / "agglo" / "cli.py", "a") as f:
+        f.write("\n# edited\n")
+    assert kernel_key(src, root, "criteria") == key
+    with open(tmp_path / "criteria" / "kernel.py", "a") as f:
+        f.write("\n# edited\n")
+    assert kernel_key(src, root, "criteria") != key
+    K = load_module("criteria.collisions_kernel")
+    import criteria.collisions_kernel as orig
+    assert K is load_module("criteria.collisions_kernel") and K is not orig and K.NCOUNT == orig.NCOUNT
+    assert pathlib.Path(K.__file__).parent == cache_dir() and kernel_key(
+        pathlib.Path(orig.__file__).read_text(), package="criteria") in pathlib.Path(K.__file__).name
