@@ -21,7 +21,9 @@ first module that takes ``njit`` or ``prange`` from here (``from agglo.jit impor
 registers every helper marked so far, and later marks register at once. :func:`interpreted_njit` is the
 stand-in decorator of a kernel generated to run as plain Python (:func:`agglo.kernels.generate`).
 """
-_PENDING = []              # helpers marked before numba was loaded
+import sys
+
+_PENDING = []              # helpers marked and not yet registered
 _REGISTERED = set()        # ids of the helpers registered with numba
 _NUMBA = None              # the numba module, once loaded
 
@@ -39,9 +41,9 @@ def load_numba():
     if _NUMBA is None:
         import numba
         _NUMBA = numba
-        for fn in _PENDING:
-            _register(fn)
-        _PENDING.clear()
+    for fn in _PENDING:
+        _register(fn)
+    _PENDING.clear()
     return _NUMBA
 
 
@@ -51,11 +53,13 @@ def numba_loaded():
 
 
 def hot(fn):
-    """Mark ``fn`` as a helper of the kernels (see the module docstring); returns ``fn`` itself."""
-    if _NUMBA is None:
-        _PENDING.append(fn)
-    else:
-        _register(fn)
+    """Mark ``fn`` as a helper of the kernels (see the module docstring); returns ``fn`` itself. If numba is
+    already imported (by the caller's own code, say), it is loaded here and fn registered at once; else
+    fn waits for :func:`load_numba`, which your own njit code calling these helpers (criteria.kernel's
+    outcome_scalar in a tracker) must call first if it imported agglo before numba."""
+    _PENDING.append(fn)
+    if _NUMBA is not None or "numba" in sys.modules:
+        load_numba()
     return fn
 
 

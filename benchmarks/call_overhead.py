@@ -1,20 +1,21 @@
-"""Why the per-contact helpers are compiled with ``agglo.jit.hot`` (``njit(_nrt=False)``): the cost of
-calling a compiled helper that takes arrays, with and without numba's reference counting, in a parallel
-and a serial loop (a periodic wrap of 20000 x 3 coordinates, the helper taking the box arrays).
+"""Why the per-contact helpers are registered with ``agglo.jit.hot`` (``register_jitable(_nrt=False)``):
+the cost of calling a compiled helper that takes arrays, with and without numba's reference counting, in a
+parallel and a serial loop (a periodic wrap of 20000 x 3 coordinates, the helper taking the box arrays).
 
     python benchmarks/call_overhead.py
 
-Prints ns per call for: reference counting on (plain njit), off (hot), and inline="always".
+Prints ns per call for: a plain njit helper (reference counting on), njit(_nrt=False), inline="always",
+and a plain function registered as agglo.jit.hot does it.
 """
 import time
 
 import numba
 import numpy as np
 from numba import njit, prange
+from numba.extending import register_jitable
 
 
-def make(**options):
-    @njit(**options)
+def make(registered=False, **options):
     def wrap(xk, k, lo, L, periodic):
         if periodic[k]:
             if xk >= lo[k] + L[k]:
@@ -22,6 +23,10 @@ def make(**options):
             elif xk < lo[k]:
                 xk += L[k]
         return xk
+    if registered:
+        register_jitable(**options)(wrap)
+    else:
+        wrap = njit(**options)(wrap)
 
     @njit(parallel=True)
     def par(x, v, dt, lo, L, periodic):
@@ -52,8 +57,9 @@ def main():
     args = (rng.uniform(0, 2e-4, (n, 3)), rng.normal(0, 0.05, (n, 3)), 1e-9, np.zeros(3), np.full(3, 2.3e-4),
             np.ones(3, bool))
     base = None
-    for name, opts in (("njit (reference counting)", {}), ("hot (_nrt=False)", {"_nrt": False}),
-                       ('inline="always"', {"inline": "always"})):
+    for name, opts in (("njit (reference counting)", {}), ("njit(_nrt=False)", {"_nrt": False}),
+                       ('inline="always"', {"inline": "always"}),
+                       ("hot (registered, _nrt=False)", {"registered": True, "_nrt": False})):
         par, ser = make(**opts)
         p, s = per_call_ns(par, args), per_call_ns(ser, args)
         base = base or (p, s)

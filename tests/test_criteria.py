@@ -104,7 +104,8 @@ def test_outcome_vectorized_and_consistent():
 
 
 def test_scalar_kernel_is_callable_from_njit():
-    from numba import njit
+    from agglo.jit import load_numba, njit
+    load_numba()            # registers criteria.kernel's helpers (numba may have been imported after agglo)
     from criteria.formula import groups_of
     from criteria.kernel import SPHERE, outcome_scalar
     g = groups_of(Material(), Material(), SPHERE)
@@ -119,6 +120,22 @@ def test_scalar_kernel_is_callable_from_njit():
         return k
     v0 = pair_groups(2.5e-6, 2.5e-6)["v_cn0"]
     assert count_sticks(np.linspace(0.01, 2.0, 200) * v0) == np.sum(np.linspace(0.01, 2.0, 200) < 1.0)
+
+
+@pytest.mark.parametrize("first", ["import numba", "import criteria.kernel, agglo.jit; agglo.jit.load_numba()"])
+def test_scalar_kernel_is_callable_from_a_users_njit_code_in_a_fresh_process(first):
+    """A user's own njit code calling criteria.kernel.outcome_scalar: numba imported before criteria, or
+    agglo.jit.load_numba() called (the README's two ways): the helpers are registered and it compiles."""
+    import subprocess
+    import sys
+    code = (f"{first}\nfrom numba import njit\nimport numpy as np\nfrom criteria.formula import coefficients, groups_of\n"
+            "from criteria.kernel import SPHERE, outcome_scalar\nfrom agglo import Material\n"
+            "g = groups_of(Material(), Material(), SPHERE); c = coefficients()[0]\n"
+            "f = njit(lambda vn: outcome_scalar(vn, 0.0, 2.5e-6, 2.5e-6, SPHERE, g, c)[0])\n"
+            "print(f(0.01), f(5.0))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-800:]
+    assert out.stdout.split() == ["True", "False"]
 
 
 def test_bad_input_is_one_line_input_error():
