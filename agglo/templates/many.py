@@ -222,16 +222,6 @@ def particle_pass(P, C, W, dbuf, E, step, dt, kick, drift, power):
                     F[i, k] = 0.0
                     T[i, k] = 0.0
                 continue
-            if not (HAS_WALLS or HAS_BODY) and csr_start[i] == csr_start[i + 1]:
-                # a free particle (no listed pair; a bond is always listed and an unbonded pair's force is
-                # zero): F = T = 0 already, v and w do not change; only the drift. Most particles of a dilute
-                # scene take this path, which reads x and v only.
-                v2 = 0.0
-                for k in range(3):
-                    x[i, k] = wrap(x[i, k] + v[i, k] * cx, lo[k], Lb[k], periodic[k])
-                    v2 += v[i, k] * v[i, k]
-                vmax2 = max(vmax2, v2)
-                continue
             bonds = 0
             for t in range(csr_start[i], csr_start[i + 1]):
                 q = csr_idx[t]
@@ -244,11 +234,14 @@ def particle_pass(P, C, W, dbuf, E, step, dt, kick, drift, power):
                 else:
                     f0, f1, f2 = f0 - pf[q, 0], f1 - pf[q, 1], f2 - pf[q, 2]
                     t0, t1, t2 = t0 + ptj[q, 0], t1 + ptj[q, 1], t2 + ptj[q, 2]
-            if not (HAS_WALLS or HAS_BODY) and bonds == 0 and F[i, 0] == 0.0 and F[i, 1] == 0.0 and F[i, 2] == 0.0 \
-                    and T[i, 0] == 0.0 and T[i, 1] == 0.0 and T[i, 2] == 0.0:
+            if not (HAS_WALLS or HAS_BODY) and bonds == 0 and (
+                    csr_start[i] == csr_start[i + 1] or (F[i, 0] == 0.0 and F[i, 1] == 0.0 and F[i, 2] == 0.0
+                                                         and T[i, 0] == 0.0 and T[i, 1] == 0.0 and T[i, 2] == 0.0)):
                 # no force now and none the step before: v and w do not change, F = T = 0 stay; only the
-                # drift (the same numbers as the full kick, without writing v, w, F, T). Most listed particles
-                # of a contact-poor state take this path.
+                # drift (the same numbers as the full kick, without writing v, w, F, T). A free particle (no
+                # listed pair: a bond is always listed and a broken bond's force was zeroed when it broke) has
+                # F = T = 0 already and reads x and v only: most particles of a dilute scene; most listed
+                # particles of a contact-poor state read F and T too.
                 v2 = 0.0
                 for k in range(3):
                     x[i, k] = wrap(x[i, k] + v[i, k] * cx, lo[k], Lb[k], periodic[k])
