@@ -112,6 +112,13 @@ def dem_dt(scene):
     return scene.dt or scene.choose_dt()
 
 
+
+def kernels():
+    """criteria/collisions_kernel.py as run here: its copy keyed by every source it compiles in
+    (agglo.kernels.load_module; its kernels compile in criteria.kernel's helpers)."""
+    from agglo.kernels import load_module
+    return load_module("criteria.collisions_kernel")
+
 class DepositView:
     """The model's state under the attribute names agglo.analysis and agglo.output read from a System."""
 
@@ -171,8 +178,7 @@ class CriterionModel:
         self.n_next = np.zeros(1, np.int64)
         self.ci, self.cj = np.zeros(N, np.int64), np.zeros(N, np.int64)
         self.ncon = np.zeros(1, np.int64)
-        from agglo.kernels import load_module
-        NCOUNT = load_module("criteria.collisions_kernel").NCOUNT
+        NCOUNT = kernels().NCOUNT
         self.counts = np.zeros(NCOUNT, np.int64)
         self.rdep = np.zeros(1)
         # deposit grid over the domain
@@ -272,8 +278,7 @@ class CriterionModel:
         return self.step * self.h
 
     def advance(self, nsteps):
-        from agglo.kernels import load_module
-        advance = load_module("criteria.collisions_kernel").advance
+        advance = kernels().advance
         sc = self.scene
         self.mark[:] = 0
         self.step = advance(int(nsteps), self.step, self.h, self.t_inject, self.n_next, self.x, self.v, self.r,
@@ -294,8 +299,7 @@ class CriterionModel:
         return DepositView(self)
 
     def event_counts(self):
-        from agglo.kernels import load_module
-        K = load_module("criteria.collisions_kernel")
+        K = kernels()
         c = self.counts
         return dict(events=int(c[K.C_EVENTS]), sticks_on_walls=int(c[K.C_STICK_WALL]),
                     sticks_on_deposit=int(c[K.C_STICK_PART]), rebounds=int(c[K.C_REBOUND]),
@@ -350,8 +354,7 @@ class CriterionRun:
         return os.path.join(self.out, "checkpoint.h5")
 
     def injected(self):
-        from agglo.kernels import load_module
-        C_INJECTED = load_module("criteria.collisions_kernel").C_INJECTED
+        C_INJECTED = kernels().C_INJECTED
         return int(self.model.counts[C_INJECTED])
 
     def run(self):

@@ -115,7 +115,8 @@ def test_cached_engine_functions_read_only_their_own_module(tmp_path):
     offenders = {f.name for f in files if cross_module_names(f)}
     # these two are run only through their copy (agglo.kernels.load_module), keyed by all their sources
     assert offenders == {"collisions_kernel.py", "track.py"}
-    assert 'load_module("criteria.collisions_kernel")' in (_PKG.parent / "criteria" / "collisions.py").read_text()
+    text = (_PKG.parent / "criteria" / "collisions.py").read_text()
+    assert 'load_module("criteria.collisions_kernel")' in text and "collisions_kernel import" not in text
     assert "kernels._track(" in (_PKG.parent / "coupling" / "track.py").read_text()
     planted = "from . import layout as L\nfrom ..jit import njit\n\n\n@njit(cache=True)\ndef f(p):\n    return p[L.P_R]\n"
     probe = tmp_path / "probe.py"
