@@ -47,12 +47,16 @@ class System:
     ``region_walls = "lammps2025"``: the walls LAMMPS can take only as fix wall/gran/region
     (:func:`agglo.walls.lammps_region_wall`: cylinders, tilted planes) break their bonds at zero overlap, as
     LAMMPS 22 Jul 2025's region walls do (templates/many.py break_at_zero_overlap); "agglo" (default): at
-    break_at, as every contact."""
+    break_at, as every contact.
+
+    ``renumber``: put the particles in cell order at every list build (agglo/reorder.py; ``ids[slot]`` is then
+    the id a particle was added with, :meth:`live_by_id` the live slots in id order). A scene's system has it
+    on; off (the default here) keeps slot = the index ``add`` returned."""
 
     def __init__(self, capacity, materials, box_lo, box_hi, periodic, walls=(), wall_materials=(),
                  sel=None, flow=None, flow_params=(), grid=None, gravity=None, gas=None, brownian=False,
                  finite_re=False, break_at="overlap", damping_mass="effective", region_walls="agglo", dt=1e-9,
-                 skin=None, seed=0):
+                 skin=None, seed=0, renumber=False):
         from .contact import DEFAULT_SELECTION
         from .kernels import generate
         if region_walls not in REGION_WALL_MODES:
@@ -102,8 +106,10 @@ class System:
         self.rebuilds = 0
         self.count = 0                  # particles ever added
         self.threads = ThreadChooser()
-        # renumbering in cell order at list builds (agglo/reorder.py): ids[slot] = the particle's id
-        self.renumber = False
+        # renumbering in cell order at every list build (agglo/reorder.py): ids[slot] = the particle's id. Off
+        # here, so that a script's slots stay the indices add() returned; a scene's system has it on
+        # (Scene.build: its outputs list particles by id)
+        self.renumber = bool(renumber)
         self.bonded_first = True       # the pairs in contact first at each build (contact_order)
         self.ids = np.arange(N)
 
@@ -179,8 +185,8 @@ class System:
         start, idx, sgn = csr if csr is not None else particle_pairs(ij, self.N)
         return Pairs(ij=ij, h=np.zeros((P, L.NH)), p=np.zeros((P, L.NP)), g=np.zeros((P, L.NG)), n=np.zeros((P, 3)),
                      f=np.zeros((P, 3)), ti=np.zeros((P, 3)), tj=np.zeros((P, 3)), rel=np.zeros((P, NREL)),
-                     slip=np.zeros((P, NSLIP)), bond=np.zeros(P, np.bool_),   # bond = h[:, H_BOND] > 0 (pair_pass)
-                     part=np.zeros(((P + PB - 1) // PB, NMECH)),              # per-block power sums
+                     bond=np.zeros(P, np.bool_),                             # bond = h[:, H_BOND] > 0 (pair_pass)
+                     part=np.zeros(((P + PB - 1) // PB, NMECH + NSLIP)),     # per-block power and slip sums
                      start=start, idx=idx, sgn=sgn)
 
     def rebuild(self):
@@ -221,8 +227,8 @@ class System:
         C, W, t = self.pair_list, self.wall_contacts, self.totals
         t[TOT_HYST] += C.rel[:, 0].sum() + W.rel[..., 0].sum()
         t[TOT_SPRING] += C.rel[:, 1].sum() + W.rel[..., 1].sum()
-        t[TOT_SLIDE:TOT_SLIDE + NSLIP] += C.slip.sum(0) + W.slip.reshape(-1, NSLIP).sum(0)
-        for a in (C.rel, C.slip, W.rel, W.slip):
+        t[TOT_SLIDE:TOT_SLIDE + NSLIP] += W.slip.reshape(-1, NSLIP).sum(0)     # (the pairs' go there each step)
+        for a in (C.rel, W.rel, W.slip):
             a[:] = 0
 
     # ------------------------------------------------------------------ time stepping
@@ -262,12 +268,26 @@ class System:
         """Forces at the initial state: both passes with no kick and no spring advance (dt = 0 there)."""
         k = self.kernel
         zero = np.zeros_like(self.F)
-        k.pair_pass(self.particles._replace(F=zero, T=zero), self.pair_list, self.field, 0.0, 0.0, 0)
+        tp = k.pair_pass(self.particles._replace(F=zero, T=zero), self.pair_list, self.field, 0.0, 0.0, 0)
+        self.totals[TOT_SLIDE:TOT_SLIDE + NSLIP] += tp[NMECH:]
         self.F[:], self.T[:] = 0.0, 0.0
         k.particle_pass(self.particles, self.pair_list, self.wall_contacts, self.dbuf, self.field, self.step,
                         self.dt, False, False, 0)
 
     # ------------------------------------------------------------------ diagnostics
+    def live_by_id(self):
+        """Slots of the live particles in id order (``ids[slot]``; slots are renumbered in cell order at list
+        builds, agglo/reorder.py): what every per-particle output lists, so its rows do not depend on the
+        numbering."""
+        a = np.nonzero(self.alive)[0]
+        return a[np.argsort(self.ids[a], kind="stable")]
+
+    def slot_of(self, ids):
+        """The slots of the particles with these ids (``ids`` as ``add`` returned them)."""
+        inv = np.empty(self.N, np.int64)
+        inv[self.ids] = np.arange(self.N)
+        return inv[np.asarray(ids)]
+
     def kinetic(self):
         a = self.alive
         return float(0.5 * ((self.v[a] ** 2).sum(1) / self.invm[a]).sum()
@@ -309,7 +329,7 @@ VIEWS = dict(
     **{k: ("particles", k) for k in Particles._fields},
     pairs=("pair_list", "ij"), ph=("pair_list", "h"), pp=("pair_list", "p"), pg=("pair_list", "g"),
     pn=("pair_list", "n"), pf=("pair_list", "f"), pti=("pair_list", "ti"), ptj=("pair_list", "tj"),
-    prel=("pair_list", "rel"), pslip=("pair_list", "slip"), pbond=("pair_list", "bond"), ppart=("pair_list", "part"),
+    prel=("pair_list", "rel"), pbond=("pair_list", "bond"), ppart=("pair_list", "part"),
     wgeom=("wall_contacts", "geom"), wmat=("wall_contacts", "mat"), wh=("wall_contacts", "h"),
     wpp=("wall_contacts", "p"), wg=("wall_contacts", "g"), wn=("wall_contacts", "n"), wrel=("wall_contacts", "rel"),
     wslip=("wall_contacts", "slip"), wpart=("wall_contacts", "part"),

@@ -4,8 +4,11 @@ Why: the pair pass reads both particles of every listed pair and the particle pa
 particle's pair forces; when neighbours in space are neighbours in memory those reads hit the cache.
 Scenes are made (and sources inject) in random spatial order, and particles diffuse, so the engine sorts
 the slots ``[0, count)`` by the linked cell of each particle (the cells of the neighbour list, numbered z
-fastest; dead slots go last, in their old order) just before a list build, when ``System.renumber`` is
-set.
+fastest; dead slots go last, in their old order) just before every list build while ``System.renumber``
+is set (``System(..., renumber=True)``): every scene's system (agglo.scene.Scene.build), whose outputs list
+particles by id; a System made in a script keeps it off unless asked, so that its slots stay the indices
+``add`` returned. DENSE20K over 20000 steps, 1 thread: 0.88x the time of a run in the scene file's order
+(``python benchmarks/coag.py --scene dense20k --steps 20000 --lammps off --renumber on|off``).
 
 What is kept: ``System.ids[k]`` is the id of the particle in slot k: the index it was added with
 (``System.add`` returns ids, which equal slots until the first renumbering). Every per-particle array
@@ -14,8 +17,8 @@ pair whose two particles change order (the list holds i < j) is turned round: it
 vector quantity that belongs to "particle i" changes sign (the sliding spring H_XT, the tangential force
 and rolling moment slots of ``pg``), its torque arms swap, and what is the same from either side stays
 (the rolling spring H_XR, since v_L = R n x (w_i - w_j) is even in the swap; the twist angle H_PHI and
-twisting moment, which carry n with them; scalars). The pairs are then sorted again, so the list build
-carries their history as usual. Outputs are written in id order (``agglo/run.py``), checkpoints hold
+twisting moment, which carry n with them; scalars); its force rows give the force on the new i and swap
+its torques. Each pair stays in its row (the next list build carries the history by key). Outputs are written in id order (``agglo/run.py``), checkpoints hold
 ``ids``, so a resumed run renumbers exactly as the uninterrupted one.
 
 The physics does not depend on the numbering; the round-off does (the per-particle gathers add the same
@@ -26,13 +29,11 @@ for any thread count.
 import numpy as np
 
 from .contact import layout as L
+from .partition import particle_pairs
 
 # per-particle arrays of agglo.engine.System (first axis = slot); the one list the permutation reads
 PARTICLE_FIELDS = ("x", "v", "w", "F", "T", "fb", "r", "invm", "invI", "mat", "alive", "wh", "wpp", "wg", "wn",
                    "wrel", "wslip", "xref", "ids")
-# per-pair arrays (fields of System.pair_list, agglo.state.Pairs; first axis = listed pair) carried through a
-# renumbering
-PAIR_FIELDS = ("h", "p", "g", "n", "rel", "slip")
 # slots that change sign when a pair's i and j change roles
 H_FLIP = tuple(range(L.H_XT, L.H_XT + 3))
 G_FLIP = tuple(range(L.G_FTS, L.G_FTS + 3)) + tuple(range(L.G_FTD, L.G_FTD + 3)) + \
@@ -66,7 +67,10 @@ def renumber(s, ncell):
 
 
 def permute(s, perm):
-    """Move the particle of slot perm[k] to slot k (k < len(perm) = s.count), in place, with its pairs."""
+    """Move the particle of slot perm[k] to slot k (k < len(perm) = s.count), in place, with its pairs: each
+    listed pair is renamed and, if its ends change order, turned round, in its own row (the list need not be
+    sorted: the next build carries the history by key, agglo.partition.carry_history); its per-particle
+    index (CSR) is rebuilt."""
     n = len(perm)
     for a in particle_arrays(s).values():
         a[:n] = a[:n][perm]
@@ -74,17 +78,17 @@ def permute(s, perm):
     new_slot[perm] = np.arange(n)
     if len(s.pairs):
         s.fold_pair_tallies()
-        pairs = new_slot[s.pairs]
+        C = s.pair_list
+        pairs = new_slot[C.ij]
         turn = pairs[:, 0] > pairs[:, 1]
         pairs[turn] = pairs[turn][:, ::-1]
-        rows = {k: getattr(s.pair_list, k).copy() for k in PAIR_FIELDS}
+        C.ij[:] = pairs
         t = np.nonzero(turn)[0]
-        rows["n"][t] *= -1.0
-        rows["h"][np.ix_(t, H_FLIP)] *= -1.0
-        g = rows["g"]
-        g[np.ix_(t, G_FLIP)] *= -1.0
-        g[np.ix_(t, [L.G_ARM, L.G_ARM + 1])] = g[np.ix_(t, [L.G_ARM + 1, L.G_ARM])]
-        order = np.argsort(pairs[:, 0] * s.N + pairs[:, 1], kind="stable")
-        C = s.new_pairs(np.ascontiguousarray(pairs[order]))
-        s.pair_list = C._replace(bond=rows["h"][order][:, L.H_BOND] > 0,
-                                 **{k: np.ascontiguousarray(a[order]) for k, a in rows.items()})
+        C.n[t] *= -1.0
+        C.h[np.ix_(t, H_FLIP)] *= -1.0
+        C.g[np.ix_(t, G_FLIP)] *= -1.0
+        C.g[np.ix_(t, [L.G_ARM, L.G_ARM + 1])] = C.g[np.ix_(t, [L.G_ARM + 1, L.G_ARM])]
+        C.f[t] *= -1.0                              # the force on (the new) i; the torques change places
+        C.ti[t], C.tj[t] = C.tj[t], C.ti[t]
+        start, idx, sgn = particle_pairs(C.ij, s.N)
+        s.pair_list = C._replace(start=start, idx=idx, sgn=sgn)

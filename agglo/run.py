@@ -245,8 +245,7 @@ class Runner:
         from .analysis import analyse
         s, sc = self.sysm, self.scene
         stats, lab = analyse(s, self.injected())
-        a = np.nonzero(s.alive)[0]
-        a = a[np.argsort(s.ids[a], kind="stable")]       # rows in id order (slots may be renumbered)
+        a = s.live_by_id()
         k = len(self.frames)
         if sc.out_vtk:
             lines = None

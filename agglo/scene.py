@@ -686,7 +686,8 @@ class Scene:
         sysm = System(self.capacity, self.materials, self.lo, self.hi, self.periodic, self.walls, self.wall_mats,
                       sel=self.sel, flow=self.flow, flow_params=self.flow_params, grid=self.grid, gravity=self.gravity,
                       gas=self.gas, brownian=self.brownian, finite_re=self.finite_re, break_at=self.break_at,
-                      damping_mass=self.damping_mass, region_walls=self.region_walls, dt=dt, seed=self.seed)
+                      damping_mass=self.damping_mass, region_walls=self.region_walls, dt=dt, seed=self.seed,
+                      renumber=True)
         for k, p in enumerate(self.particles):
             try:
                 sysm.add(p["x"], p["v"], p["r"], p["rho"], p["mat"])

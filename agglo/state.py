@@ -12,9 +12,9 @@ Particles (N rows): x v w F T fb (N,3) position, velocity, spin, force, torque, 
     the positions at the last neighbour-list build.
 Pairs (P listed pairs): ij (P,2) the particle indices i < j; h (P,NH) p (P,NP) g (P,NG) history,
     parameters and law output (agglo/contact/layout.py); n f ti tj (P,3) normal, force on i, torques on i
-    and j; rel (P,2) energy released at breaks (R_HYST, R_SPRING); slip (P,4) slip dissipation and
-    stiffness work since the last fold (S_SLIDE ... S_STIFF); bond (P,) bool mirrors h[:, H_BOND];
-    part (blocks, NW) per-block power sums; start idx sgn: the pairs of each particle (CSR,
+    and j; rel (P,2) energy released at breaks (R_HYST, R_SPRING); bond (P,) bool mirrors h[:, H_BOND];
+    part (blocks, NW + 4) per-block power sums and the step's slip dissipation and stiffness work
+    (S_SLIDE ... S_STIFF; added to the tallies' totals each step, no per-pair row); start idx sgn: the pairs of each particle (CSR,
     agglo.partition.particle_pairs).
 Walls (NW walls): geom (NW,8) mat (NW,) int; h p g n rel slip as for the pairs, per particle and wall
     (N, NW, ...); part (blocks, NW + 1) per-block wall and body-force power sums.
@@ -30,7 +30,7 @@ from collections import namedtuple
 from .contact.wrench import NW as NMECH
 
 Particles = namedtuple("Particles", "x v w F T fb r invm invI mat alive xref")
-Pairs = namedtuple("Pairs", "ij h p g n f ti tj rel slip bond part start idx sgn")
+Pairs = namedtuple("Pairs", "ij h p g n f ti tj rel bond part start idx sgn")
 Walls = namedtuple("Walls", "geom mat h p g n rel slip part")
 Tallies = namedtuple("Tallies", "work totals trav dbuf")
 Field = namedtuple("Field", "mp lo Lb periodic gvec fp grid gas seed")
@@ -56,7 +56,7 @@ GAS_MU, GAS_MFP, GAS_RHO, GAS_T = range(4)
 # (agglo.engine.System) and container field
 CHECKPOINT_FIELDS = dict(
     particles=Particles._fields,
-    pair_list=("ij", "h", "p", "g", "n", "rel", "slip"),
+    pair_list=("ij", "h", "p", "g", "n", "rel"),
     wall_contacts=("h", "p", "g", "n", "rel", "slip"),
     tallies=("work", "totals", "trav"),
 )

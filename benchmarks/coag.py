@@ -33,7 +33,7 @@ sys.path.insert(0, DATA)
 from gen_scene import scene_file  # noqa: E402  (benchmarks/data/gen_scene.py)
 
 
-def build(d, reps=1, sel=None):
+def build(d, reps=1, sel=None, renumber=True):
     import agglo
     from agglo.contact import DEFAULT_SELECTION
     from agglo.engine import System
@@ -46,7 +46,7 @@ def build(d, reps=1, sel=None):
         L *= reps
     s = System(len(r), [agglo.Material()], [0, 0, 0], [L] * 3, [True] * 3,
                sel={**DEFAULT_SELECTION, "rolling": "none", **(sel or {})}, break_at="pulloff_force",
-               dt=1e-9, skin=5e-7)
+               dt=1e-9, skin=5e-7, renumber=renumber)     # as a scene's system; off keeps the file's order
     s.add(x, v, r, rho)
     return s
 
@@ -58,10 +58,9 @@ def cell_ordered(d, ncell=42):
     return dict(d, **{k: d[k][keep] for k in ("x", "v", "radius", "density")})
 
 
-def time_agglo(d, steps, reps=1, renumber=False):
+def time_agglo(d, steps, reps=1, renumber=True):
     build(d).run(20)                       # compile (or load from the cache) and warm up
-    s = build(d, reps)
-    s.renumber = renumber
+    s = build(d, reps, renumber=renumber)
     s.run(1)
     t, c = time.perf_counter(), time.process_time()
     s.run(steps)
@@ -70,7 +69,7 @@ def time_agglo(d, steps, reps=1, renumber=False):
     arrays = [getattr(s, k) for k in ("x", "v", "w", "F", "T", "fb", "r", "invm", "invI", "mat", "alive",
                                       "xref")]
     per_particle = sum(a.nbytes for a in arrays) / N
-    pair_arrays = [s.ph, s.pp, s.pg, s.pn, s.pf, s.pti, s.ptj, s.prel, s.pslip, s.pairs]
+    pair_arrays = [s.ph, s.pp, s.pg, s.pn, s.pf, s.pti, s.ptj, s.prel, s.pairs]
     per_pair = sum(a.nbytes for a in pair_arrays) / max(len(s.pairs), 1)
     return dict(N=N, steps=steps, seconds=el, cpu_seconds=cpu, us_per_particle_step=el / steps / N * 1e6,
                 cpu_us_per_particle_step=cpu / steps / N * 1e6, contacts_end=s.contacts(),
@@ -128,7 +127,7 @@ def main():
     ap.add_argument("--first", type=int, help="time only the first N particles of the scene (same box)")
     ap.add_argument("--cell-order", action="store_true",
                     help="put the particles in cell order first (what a spatial sort would give)")
-    ap.add_argument("--renumber", choices=("on", "off"), default="off",
+    ap.add_argument("--renumber", choices=("on", "off"), default="on",
                     help="renumber the particles in cell order at every list build (agglo/reorder.py)")
     ap.add_argument("--force-threads", action="store_true",
                     help="use --threads even below the engine's one-thread size (agglo.engine.SERIAL_BELOW)")

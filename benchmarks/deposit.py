@@ -128,7 +128,8 @@ def main():
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--lammps", choices=("auto", "off"), default="auto")
-    ap.add_argument("--renumber", choices=("on", "off"), default="off")
+    ap.add_argument("--renumber", choices=("on", "off"), default="on",
+                    help="renumbering in cell order at list builds after the scene's first one (agglo/reorder.py)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     if not os.path.exists(STATE):

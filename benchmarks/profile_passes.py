@@ -1,7 +1,7 @@
 """Where a many-body step's time goes: the pair pass, the particle pass and the list rebuilds, timed apart.
 
     python benchmarks/profile_passes.py --scene dense20k --steps 2000 --threads 1 [--laws all|normal]
-        [--cell-order] [--renumber] [--after S] [--json]
+        [--cell-order] [--renumber on|off] [--after S] [--json]
 
 The scene and model are those of benchmarks/coag.py. The steps are driven from Python, one kernel call per
 pass (the same calls, in the same order, as the engine's ``advance``; the Python loop adds a few us per
@@ -22,7 +22,8 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 from coag import build, scene_file, cell_ordered  # noqa: E402
-from agglo.state import TRAV_BOUND, TRAV_REBUILD  # noqa: E402
+from agglo.contact.wrench import NW as NMECH  # noqa: E402
+from agglo.state import NSLIP, TOT_SLIDE, TRAV_BOUND, TRAV_REBUILD  # noqa: E402
 
 
 def drive(s, steps):
@@ -46,7 +47,9 @@ def drive(s, steps):
             pw = 1 if first else 2
             first = False
             t1 = time.perf_counter()
-            s.work[:-1] += k.pair_pass(s.particles, s.pair_list, s.field, h, s.dt, pw) * 0.25 * s.dt
+            tp = k.pair_pass(s.particles, s.pair_list, s.field, h, s.dt, pw)
+            s.work[:-1] += tp[:NMECH] * 0.25 * s.dt
+            s.totals[TOT_SLIDE:TOT_SLIDE + NSLIP] += tp[NMECH:]
             t2 = time.perf_counter()
             wp, vmax2 = k.particle_pass(s.particles, s.pair_list, s.wall_contacts, s.dbuf, s.field, s.step, s.dt,
                                         True, not last, pw)
@@ -77,7 +80,7 @@ def main():
     ap.add_argument("--laws", choices=("all", "normal"), default="all")
     ap.add_argument("--cell-order", action="store_true")
     ap.add_argument("--after", type=int, default=0, help="run this many steps first, untimed (a later state)")
-    ap.add_argument("--renumber", action="store_true", help="renumber in cell order at list builds")
+    ap.add_argument("--renumber", choices=("on", "off"), default="on", help="renumber in cell order at list builds")
     ap.add_argument("--bonded-first", choices=("on", "off"), default="on",
                     help="list the bonded pairs first at each build (System.bonded_first)")
     ap.add_argument("--json", action="store_true")
@@ -91,8 +94,7 @@ def main():
         d = cell_ordered(d)
     sel = dict(sliding="none", twisting="none") if a.laws == "normal" else {}
     build(d, sel=sel).run(5)                     # compile / load the kernels
-    s = build(d, sel=sel)
-    s.renumber = a.renumber
+    s = build(d, sel=sel, renumber=a.renumber == "on")
     s.bonded_first = a.bonded_first == "on"
     s.run(1 + a.after)
     t = drive(s, a.steps)

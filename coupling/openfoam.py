@@ -53,11 +53,11 @@ def frame_fields(fr):
 
 
 def system_frame(sysm):
-    """The current state of an :class:`agglo.engine.System` as a frame dict."""
+    """The current state of an :class:`agglo.engine.System` as a frame dict, in id order (as a run's frames)."""
     from agglo.analysis import analyse
     _, lab = analyse(sysm)
-    a = np.nonzero(sysm.alive)[0]
-    return dict(time=sysm.time, id=a, x=sysm.x[a], v=sysm.v[a], w=sysm.w[a], r=sysm.r[a], mat=sysm.mat[a],
+    a = sysm.live_by_id()
+    return dict(time=sysm.time, id=sysm.ids[a], x=sysm.x[a], v=sysm.v[a], w=sysm.w[a], r=sysm.r[a], mat=sysm.mat[a],
                 agglomerate=lab["agglomerate"][a], deposited=lab["deposited"][a])
 
 

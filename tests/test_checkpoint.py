@@ -159,7 +159,7 @@ def _drop_touching_pair(st, meta):
     gap = np.linalg.norm(x[pairs[:, 1]] - x[pairs[:, 0]], axis=1) - r[pairs[:, 0]] - r[pairs[:, 1]]
     k = int(np.argmin(gap))
     assert gap[k] < 0 and st["ph"][k, 0] == 1        # a bonded pair in contact
-    for a in ("pairs", "ph", "pp", "pg", "pn", "prel", "pslip"):
+    for a in ("pairs", "ph", "pp", "pg", "pn", "prel"):
         st[a] = np.delete(st[a], k, axis=0)
 
 

@@ -263,9 +263,10 @@ def test_thread_chooser_policy():
 
 
 def test_renumbered_run_resumes_bit_for_bit_and_writes_in_id_order(tmp_path):
-    """The coagulation example with renumbering on: a run stopped at its checkpoint of step 2000 and resumed
-    to 3000 ends bit for bit where the uninterrupted run ends (the checkpoint holds the id map), the slots
-    were really renumbered, and every frame of the time series lists its particles in id order."""
+    """The coagulation example, renumbered (a scene's system renumbers by default): a run stopped at its
+    checkpoint of step 2000 and resumed to 3000 ends bit for bit where the uninterrupted run ends (the
+    checkpoint holds the id map), the slots were really renumbered, and every frame of the time series
+    lists its particles in id order."""
     from agglo.output import read_h5
     from agglo.run import STATE_ARRAYS, Runner
     from agglo.scene import Scene
@@ -273,7 +274,7 @@ def test_renumbered_run_resumes_bit_for_bit_and_writes_in_id_order(tmp_path):
 
     def run(scene, out, resume=False):
         r = Runner(Scene.load(scene), str(out), resume=resume, progress=False)
-        r.sysm.renumber = True
+        assert r.sysm.renumber
         r.run()
         return r
 
@@ -291,3 +292,17 @@ def test_renumbered_run_resumes_bit_for_bit_and_writes_in_id_order(tmp_path):
     assert len(frames) >= 3
     for fr in frames.values():
         assert np.all(np.diff(fr["id"]) > 0)
+
+
+def test_slot_of_and_live_by_id_invert_the_id_map():
+    """System.slot_of(ids) finds each particle's slot after renumbering and live_by_id lists the live slots
+    in id order: both checked against the particles' own radii (each particle added with a distinct one)."""
+    a = bonded_box(seed=5, n=4)
+    a.r[:a.count] = 2.5e-6 * (1 + 1e-3 * np.arange(a.count))      # a label per id (no contact yet matters)
+    a.renumber = True
+    a.rebuild()
+    assert not np.array_equal(a.ids[:a.count], np.arange(a.count))
+    lab = 2.5e-6 * (1 + 1e-3 * np.arange(a.count))
+    assert np.array_equal(a.r[a.slot_of(np.arange(a.count))], lab)
+    a.alive[a.slot_of([3])] = False
+    assert np.array_equal(a.r[a.live_by_id()], np.delete(lab, 3))

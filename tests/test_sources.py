@@ -119,8 +119,9 @@ def test_outflow_removes_leavers_and_books_their_kinetic_energy(tmp_path):
     xe = x + v * T                                  # free flight (no forces, no contacts)
     leaves = np.any((xe[:, [0, 2]] < 0) | (xe[:, [0, 2]] > 1e-3), axis=1)
     assert leaves.tolist() == [True, False, False, False, True]   # particle 3 leaves through periodic y
-    assert rn.sysm.alive[:5].tolist() == (~leaves).tolist() and summary["escaped"] == 2
-    assert rn.sysm.x[3, 1] < 1e-4                   # wrapped, kept
+    k = rn.sysm.slot_of(range(5))                  # a scene's system renumbers its slots: read by id
+    assert rn.sysm.alive[k].tolist() == (~leaves).tolist() and summary["escaped"] == 2
+    assert rn.sysm.x[k[3], 1] < 1e-4                # wrapped, kept
     m = 4 / 3 * math.pi * r ** 3 * rho
     ke_out = 0.5 * m * (v[leaves] ** 2).sum()
     E = summary["energy"]

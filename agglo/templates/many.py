@@ -26,8 +26,8 @@ from agglo.fluid import K_B, cunningham, normal_deviate
 from agglo.materials import M_E, M_E0, M_GAMMA, M_MU, M_NU, M_RHO, M_XI
 from agglo.materials import effective_pair
 from agglo.partition import PB, min_image
-from agglo.state import (GAS_MFP, GAS_MU, GAS_RHO, GAS_T, R_HYST, R_SPRING, S_ROLL, S_SLIDE, S_STIFF, S_TWIST,
-                         TRAV_BOUND, TRAV_REBUILD, W_BODY)
+from agglo.state import (GAS_MFP, GAS_MU, GAS_RHO, GAS_T, NSLIP, R_HYST, R_SPRING, S_ROLL, S_SLIDE, S_STIFF,
+                         S_TWIST, TOT_SLIDE, TRAV_BOUND, TRAV_REBUILD, W_BODY)
 from agglo.walls import CYLINDER, lammps_region_wall, wall_contact, wall_gap
 
 
@@ -99,19 +99,21 @@ def pair_pass(P, C, E, h, dt, power):
     kick of the first step of a call, against v_n + v_n+1/2 = 2 v - h F/m; 2 is a step boundary inside a
     call, the previous closing half kick plus this opening one, against 4 v_n = 4 v - 4 h F/m (powers are
     linear in the velocities); 0 (initial forces) none. The pairs go in fixed blocks of PB (prange over
-    blocks); each block's power sum goes to ``part[block]`` and the blocks are summed in order: the same
-    result for any thread count. ``pbond`` (P,) bool mirrors ph[:, H_BOND] (set here when a bond forms or
-    breaks): most listed pairs are apart, and one byte per pair is all they cost to skip. Returns the summed
-    powers."""
+    blocks); each block's power sum and its slip dissipation and stiffness work of this step (S_* order)
+    go to ``part[block]`` and the blocks are summed in order: the same result for any thread count.
+    ``pbond`` (P,) bool mirrors ph[:, H_BOND] (set here when a bond forms or breaks): most listed pairs are
+    apart, and one byte per pair is all they cost to skip. Returns the summed powers (NMECH) followed by
+    the step's slip and stiffness work (NSLIP)."""
     x, v, w, F, T, invm, invI, r, mat = P.x, P.v, P.w, P.F, P.T, P.invm, P.invI, P.r, P.mat
     pairs, ph, pp, pg, pn, pf, pti, ptj = C.ij, C.h, C.p, C.g, C.n, C.f, C.ti, C.tj
-    prel, pslip, part, pbond = C.rel, C.slip, C.part, C.bond
+    prel, part, pbond = C.rel, C.part, C.bond
     mp, Lb, periodic = E.mp, E.Lb, E.periodic
     a, b = (2.0, -h) if power == 1 else (4.0, -4.0 * h)
     NQ = pairs.shape[0]
     nb = (NQ + PB - 1) // PB
     for blk in prange(nb):
         acc = np.zeros(NMECH)
+        slip = np.zeros(NSLIP)
         pw = np.empty(NMECH)
         sc = np.empty((13, 3))           # scratch for the block: no allocation per pair
         vi, vj, wi, wj, vs, wr, n = sc[4], sc[5], sc[6], sc[7], sc[8], sc[9], sc[10]
@@ -155,19 +157,23 @@ def pair_pass(P, C, E, h, dt, power):
             if evaluate(p, hh, g, delta, n, ai, aj, vip, vjp, wip, wjp, v[i], v[j], w[i], w[j], dt, new, prel[q],
                         sc[:4]):
                 pbond[q] = False
-            pslip[q, S_SLIDE] += g[L.G_DSLIDE]
-            pslip[q, S_ROLL] += g[L.G_DROLL]
-            pslip[q, S_TWIST] += g[L.G_DTWIST]
-            pslip[q, S_STIFF] += g[L.G_ST] + g[L.G_SR] + g[L.G_SQ]
+            slip[S_SLIDE] += g[L.G_DSLIDE]
+            slip[S_ROLL] += g[L.G_DROLL]
+            slip[S_TWIST] += g[L.G_DTWIST]
+            slip[S_STIFF] += g[L.G_ST] + g[L.G_SR] + g[L.G_SQ]
             body_wrench(g, n, ai, aj, pf[q], pti[q], ptj[q])
             pn[q, 0], pn[q, 1], pn[q, 2] = n[0], n[1], n[2]
         for k in range(NMECH):
             part[blk, k] = acc[k]
-    tot = np.zeros(NMECH)
-    if power > 0:
-        for blk in range(nb):
+        for k in range(NSLIP):
+            part[blk, NMECH + k] = slip[k]
+    tot = np.zeros(NMECH + NSLIP)
+    for blk in range(nb):
+        if power > 0:
             for k in range(NMECH):
                 tot[k] += part[blk, k]
+        for k in range(NSLIP):
+            tot[NMECH + k] += part[blk, NMECH + k]
     return tot
 
 
@@ -455,7 +461,7 @@ def advance(nsteps, step0, dt, skin, P, C, W, T, E):
     (and the bound reset to it). The rebuild step is the same as with an exact check every step."""
     h = 0.5 * dt
     half = 0.5 * skin
-    work, trav, dbuf = T.work, T.trav, T.dbuf
+    work, totals, trav, dbuf = T.work, T.totals, T.trav, T.dbuf
     trav[TRAV_REBUILD] = 0.0
     vmax2 = kick_drift(P, E, dt, dbuf)
     for s in range(nsteps):
@@ -464,7 +470,9 @@ def advance(nsteps, step0, dt, skin, P, C, W, T, E):
             trav[TRAV_BOUND] = math.sqrt(max_displacement2(P, E, dbuf))
         last = s == nsteps - 1 or trav[TRAV_BOUND] > half
         pw = 1 if s == 0 else 2
-        work[:NMECH] += pair_pass(P, C, E, h, dt, pw) * 0.25 * dt
+        tp = pair_pass(P, C, E, h, dt, pw)
+        work[:NMECH] += tp[:NMECH] * 0.25 * dt
+        totals[TOT_SLIDE:TOT_SLIDE + NSLIP] += tp[NMECH:]
         wp, vmax2 = particle_pass(P, C, W, dbuf, E, step0 + s, dt, True, not last, pw)
         work += wp * 0.25 * dt
         if last:                          # the closing half kick's power of the last step
