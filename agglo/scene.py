@@ -71,7 +71,7 @@ GSD_MAX = 10.0
 MAX_STEPS = 10 ** 12
 MEMORY_PER_PARTICLE = 201                    # bytes per particle slot of the engine (README, "Memory")
 DEM_SECONDS_PER_PARTICLE_STEP = 2.8e-7       # the demo: 25 s once compiled for 8.8e7 particle-steps (run-time warning)
-MEMORY_PER_PAIR = 608                        # bytes per listed pair
+MEMORY_PER_PAIR = 632                        # bytes per listed pair (benchmarks/coag.py prints it)
 FLOW_KEYS = {"uniform": {"velocity"}, "shear": {"rate", "gradient_axis", "flow_axis"},
              "stagnation": {"strain_rate", "normal_axis", "tangential_axis", "wall_position", "origin"},
              "cylinder": {"velocity", "radius", "center"}, "grid": {"file"}}
