@@ -179,20 +179,31 @@ def cell_counts(L, periodic, cell_min, n_particles=None):
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def carry_history(old_pairs, old_order, old_hist, new_pairs, N, new_pos, new_hist):
-    """Copy each old pair's history to the same pair in the new list; new pairs start at 0. Both lists are
-    merged in key order i N + j: ``old_order[a]`` is the row of the a-th smallest old key, ``new_pairs`` is
-    sorted and its b-th pair goes to row ``new_pos[b]`` of new_hist."""
-    new_hist[:] = 0.0
-    a = 0
+    """Copy each old pair's history to the same pair in the new list; new pairs start at 0. Pairs are
+    matched by key i N + j: ``old_order[a]`` is the row of the a-th smallest old key, ``new_pairs`` is
+    sorted and its b-th pair goes to row ``new_pos[b]`` of new_hist. Each new pair finds its old row by
+    bisection in the old keys (prange: every new row is written by one iteration only)."""
     na = old_pairs.shape[0]
-    for b in range(new_pairs.shape[0]):
+    okey = np.empty(na, np.int64)
+    for a in prange(na):
+        o = old_order[a]
+        okey[a] = old_pairs[o, 0] * N + old_pairs[o, 1]
+    for b in prange(new_pairs.shape[0]):
         kb = new_pairs[b, 0] * N + new_pairs[b, 1]
-        while a < na and old_pairs[old_order[a], 0] * N + old_pairs[old_order[a], 1] < kb:
-            a += 1
-        if a < na and old_pairs[old_order[a], 0] * N + old_pairs[old_order[a], 1] == kb:
-            new_hist[new_pos[b], :] = old_hist[old_order[a], :]
+        lo, hi = 0, na
+        while lo < hi:                  # the first old key >= kb
+            mid = (lo + hi) // 2
+            if okey[mid] < kb:
+                lo = mid + 1
+            else:
+                hi = mid
+        row = new_pos[b]
+        if lo < na and okey[lo] == kb:
+            new_hist[row, :] = old_hist[old_order[lo], :]
+        else:
+            new_hist[row, :] = 0.0
     # lost bonded pairs (cannot happen while the reach covers the break distance) are reported by the caller
 
 
