@@ -7,8 +7,8 @@ the slots ``[0, count)`` by the linked cell of each particle (the cells of the n
 fastest; dead slots go last, in their old order) just before every list build while ``System.renumber``
 is set (``System(..., renumber=True)``): every scene's system (agglo.scene.Scene.build), whose outputs list
 particles by id; a System made in a script keeps it off unless asked, so that its slots stay the indices
-``add`` returned. DENSE20K over 20000 steps, 1 thread: 0.88x the time of a run in the scene file's order
-(``python benchmarks/coag.py --scene dense20k --steps 20000 --lammps off --renumber on|off``).
+``add`` returned. DENSE20K over 20000 steps: 0.964x the time of a run in the scene file's order on 1 thread,
+0.836x on 2 (``python benchmarks/pair_order.py --switch renumber [--threads 2]``).
 
 What is kept: ``System.ids[k]`` is the id of the particle in slot k: the index it was added with
 (``System.add`` returns ids, which equal slots until the first renumbering). Every per-particle array
@@ -18,8 +18,9 @@ vector quantity that belongs to "particle i" changes sign (the sliding spring H_
 and rolling moment slots of ``pg``), its torque arms swap, and what is the same from either side stays
 (the rolling spring H_XR, since v_L = R n x (w_i - w_j) is even in the swap; the twist angle H_PHI and
 twisting moment, which carry n with them; scalars); its force rows give the force on the new i and swap
-its torques. Each pair stays in its row (the next list build carries the history by key). Outputs are written in id order (``agglo/run.py``), checkpoints hold
-``ids``, so a resumed run renumbers exactly as the uninterrupted one.
+its torques. Each pair stays in its row (the next list build carries the history by key). Outputs are
+written in id order (``System.live_by_id``), checkpoints hold ``ids``, so a resumed run renumbers exactly as
+the uninterrupted one.
 
 The physics does not depend on the numbering; the round-off does (the per-particle gathers add the same
 pair forces in another order), so a renumbered run equals the plain one to the reordering of sums,

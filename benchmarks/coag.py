@@ -1,7 +1,7 @@
 """COAG benchmark: agglo's many-body engine against LAMMPS on the same scene and model, in one invocation.
 
     python benchmarks/coag.py --scene coag20k --steps 2000 --threads 1 [--json]
-        [--lammps auto|off] [--scale 200000]
+        [--lammps auto|off] [--scale 200000] [--repeat R]
 
 ``--scene``: coag20k, coag2k (default), dense20k (made once by benchmarks/data/gen_scene.py, bit for bit the
 published scenes; benchmarks/data/README.md) or an npz file with the same keys. The scene is the exact
@@ -13,7 +13,10 @@ the ratios to the same rank count and to LAMMPS's best are printed.
 ``--scale N`` also times an N-particle replica (the scene tiled) for the cost-growth figure; ``--first N``
 times only the first N particles; ``--cell-order`` puts the particles in cell order first (agglo only).
 Prints us_per_particle_step, steps, threads, contacts_end, peak_rss_mb, memory per particle and contact.
+``--repeat R`` runs R rounds, each agglo then LAMMPS (so each ratio is taken from runs a minute apart, not
+hours), prints every round's ratios and their medians; the figures printed above them are the last round's.
 """
+import statistics
 import argparse
 import json
 import os
@@ -131,8 +134,22 @@ def main():
                     help="renumber the particles in cell order at every list build (agglo/reorder.py)")
     ap.add_argument("--force-threads", action="store_true",
                     help="use --threads even below the engine's one-thread size (agglo.engine.SERIAL_BELOW)")
+    ap.add_argument("--repeat", type=int, default=1, help="rounds of (agglo, LAMMPS); medians of the ratios")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
+    if a.repeat < 1:
+        ap.error(f"--repeat {a.repeat}: must be >= 1")
+    rounds = [one_round(a) for _ in range(a.repeat)]
+    res = rounds[-1]
+    if a.repeat > 1:
+        keys = ("ratio_agglo_over_lammps", "ratio_agglo_over_lammps_best", "growth")
+        res["rounds"] = [{k: r.get(k) for k in ("us_per_particle_step",) + keys} for r in rounds]
+        res["medians"] = {k: statistics.median(v) for k in ("us_per_particle_step",) + keys
+                          if (v := [r[k] for r in rounds if r.get(k) is not None])}
+    report(a, res)
+
+
+def one_round(a):
     import numba
     numba.set_num_threads(a.threads)
     if a.force_threads:
@@ -154,6 +171,7 @@ def main():
     if a.scale:
         reps = max(2, round((a.scale / len(d["radius"])) ** (1 / 3)))
         res["scaled"] = time_agglo(d, max(200, a.steps // 10), reps, renumber=a.renumber == "on")
+        res["growth"] = res["scaled"]["us_per_particle_step"] / ag["us_per_particle_step"]
     res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     # LAMMPS on 1 .. threads MPI ranks; its best is the figure to beat (two ranks are not always faster)
     runs = {n: time_lammps(a.scene, a.steps, n) for n in range(1, a.threads + 1)} if a.lammps == "auto" else {}
@@ -167,6 +185,11 @@ def main():
         res["ratio_agglo_over_lammps_best"] = ag["us_per_particle_step"] / ok[best]["us_per_particle_step"]
     if lm and "seconds" in lm:
         res["ratio_agglo_over_lammps"] = ag["us_per_particle_step"] / lm["us_per_particle_step"]
+    return res
+
+
+def report(a, res):
+    ag, lm = res["agglo"], res["lammps"]
     if a.json:
         print(json.dumps(res, indent=2))
         return
@@ -179,7 +202,7 @@ def main():
     if "scaled" in res:
         sc = res["scaled"]
         print(f"scaled  {sc['N']} particles: {sc['us_per_particle_step']:.4f} us/particle-step "
-              f"(x{sc['us_per_particle_step'] / ag['us_per_particle_step']:.2f} per particle-step)")
+              f"(x{res['growth']:.2f} per particle-step)")
     if lm is None:
         print("lammps  not run (no lmp on PATH; apt-get install lammps)")
     elif "seconds" in lm:
@@ -191,6 +214,12 @@ def main():
         b = res["lammps_best"]
         print(f"lammps best on up to {a.threads} core(s): {b['us_per_particle_step']:.4f} us/particle-step with "
               f"{b['ranks']} rank(s); agglo/lammps_best = {res['ratio_agglo_over_lammps_best']:.2f}")
+    if "rounds" in res:
+        for k, r in enumerate(res["rounds"]):
+            fig = ", ".join(f"{n} {r[n]:.4g}" for n in r if r[n] is not None)
+            print(f"round {k + 1}: {fig}")
+        print("medians of " + str(len(res["rounds"])) + " rounds: "
+              + ", ".join(f"{n} {v:.4g}" for n, v in res["medians"].items()))
 
 
 if __name__ == "__main__":
