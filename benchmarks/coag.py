@@ -203,7 +203,9 @@ def report(a, res):
         sc = res["scaled"]
         print(f"scaled  {sc['N']} particles: {sc['us_per_particle_step']:.4f} us/particle-step "
               f"(x{res['growth']:.2f} per particle-step)")
-    if lm is None:
+    if a.lammps == "off":
+        print("lammps  not run (--lammps off)")
+    elif lm is None:
         print("lammps  not run (no lmp on PATH; apt-get install lammps)")
     elif "seconds" in lm:
         print(f"lammps  {lm['us_per_particle_step']:.4f} us/particle-step ({lm['seconds']:.2f} s), contacts at end "
