@@ -204,7 +204,7 @@ def report(a, res):
         print(f"scaled  {sc['N']} particles: {sc['us_per_particle_step']:.4f} us/particle-step "
               f"(x{res['growth']:.2f} per particle-step)")
     if a.lammps == "off":
-        print("lammps  not run (--lammps off)")
+        print("lammps  not run (--lammps off, or --first: LAMMPS runs the whole scene)")
     elif lm is None:
         print("lammps  not run (no lmp on PATH; apt-get install lammps)")
     elif "seconds" in lm:
