@@ -67,6 +67,22 @@ def test_unedited_resume_is_accepted(ckpt, tmp_path):
     assert s["steps"] == 3000
 
 
+def test_checkpoint_of_the_previous_release_with_its_pair_slip_rows_resumes(ckpt, tmp_path):
+    """The previous release saved the pairs' slip rows (``pslip``, P x 4, zero after the fold that precedes
+    every checkpoint); this one sums slip per block and does not save them. Such a checkpoint (the dataset
+    added back, re-signed) resumes, and ends where the unedited checkpoint's resumed run ends, bit for bit."""
+    path, out = fresh_copy(ckpt, tmp_path)
+    rewrite(out, lambda st, m: st.__setitem__("pslip", np.zeros((len(st["pairs"]), 4))))
+    a = Runner(Scene.load(path), str(out), resume=True, progress=False)
+    a.run()
+    path2, out2 = fresh_copy(ckpt, tmp_path / "plain")
+    b = Runner(Scene.load(path2), str(out2), resume=True, progress=False)
+    b.run()
+    assert a.sysm.step == b.sysm.step == 3000
+    for k in ("x", "v", "w", "ph", "pg", "totals"):
+        assert np.array_equal(getattr(a.sysm, k), getattr(b.sysm, k)), k
+
+
 @pytest.mark.parametrize("patch,named", [
     (dict(materials=[{"name": "default", "E": 2e10}]), "materials[0].E"),
     (dict(scene={"name": "coagulation_box", "dt": 2e-9}), "dt"),
