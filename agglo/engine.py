@@ -106,10 +106,7 @@ class System:
         self.rebuilds = 0
         self.count = 0                  # particles ever added
         self.threads = ThreadChooser()
-        # renumbering in cell order at every list build (agglo/reorder.py): ids[slot] = the particle's id. Off
-        # here, so that a script's slots stay the indices add() returned; a scene's system has it on
-        # (Scene.build: its outputs list particles by id)
-        self.renumber = bool(renumber)
+        self.renumber = bool(renumber)  # (see the class docstring); ids[slot] = the particle's id
         self.bonded_first = True       # the pairs in contact first at each build (contact_order)
         self.ids = np.arange(N)
 

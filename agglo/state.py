@@ -13,7 +13,7 @@ Particles (N rows): x v w F T fb (N,3) position, velocity, spin, force, torque, 
 Pairs (P listed pairs): ij (P,2) the particle indices i < j; h (P,NH) p (P,NP) g (P,NG) history,
     parameters and law output (agglo/contact/layout.py); n f ti tj (P,3) normal, force on i, torques on i
     and j; rel (P,2) energy released at breaks (R_HYST, R_SPRING); bond (P,) bool mirrors h[:, H_BOND];
-    part (blocks, NW + 4) per-block power sums and the step's slip dissipation and stiffness work
+    part (blocks, NMECH + NSLIP) per-block power sums and the step's slip dissipation and stiffness work
     (S_SLIDE ... S_STIFF; added to the tallies' totals each step, no per-pair row); start idx sgn: the
     pairs of each particle (CSR, agglo.partition.particle_pairs).
 Walls (NW walls): geom (NW,8) mat (NW,) int; h p g n rel slip as for the pairs, per particle and wall
