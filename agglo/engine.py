@@ -176,15 +176,15 @@ class System:
             self.skin = max(0.1 * rmax, 4 * dC)
         return 1.5 * dC + self.skin, rmax
 
-    def new_pairs(self, ij, csr=None):
+    def new_pairs(self, ij):
         """A Pairs container for the listed pairs ``ij`` (P, 2), zeroed (history carried by the caller)."""
         P = len(ij)
-        start, idx, sgn = csr if csr is not None else particle_pairs(ij, self.N)
+        start, idx, sgn, own = particle_pairs(ij, self.N)
         return Pairs(ij=ij, h=np.zeros((P, L.NH)), p=np.zeros((P, L.NP)), g=np.zeros((P, L.NG)), n=np.zeros((P, 3)),
                      f=np.zeros((P, 3)), ti=np.zeros((P, 3)), tj=np.zeros((P, 3)), rel=np.zeros((P, NREL)),
                      bond=np.zeros(P, np.bool_),                             # bond = h[:, H_BOND] > 0 (pair_pass)
                      part=np.zeros(((P + PB - 1) // PB, NMECH + NSLIP)),     # per-block power and slip sums
-                     start=start, idx=idx, sgn=sgn)
+                     start=start, idx=idx, sgn=sgn, own=own)
 
     def rebuild(self):
         reach, rmax = self.reach()

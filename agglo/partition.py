@@ -209,7 +209,9 @@ def carry_history(old_pairs, old_order, old_hist, new_pairs, N, new_pos, new_his
 
 @njit(cache=True)
 def particle_pairs(pairs, N):
-    """CSR of the pairs touching each particle: (start (N+1), pair index, sign +1 for i / -1 for j)."""
+    """CSR of the pairs touching each particle: (start (N+1), pair index, sign +1 for i / -1 for j, the
+    particle of each entry). Each particle's entries are in pair order; ``own`` lets a gather walk a block's
+    entries in one flat loop (no inner loop of a few turns per particle: templates/many.py particle_pass)."""
     cnt = np.zeros(N + 1, np.int64)
     for p in range(pairs.shape[0]):
         cnt[pairs[p, 0] + 1] += 1
@@ -219,13 +221,15 @@ def particle_pairs(pairs, N):
     fill = cnt[:-1].copy()
     idx = np.empty(cnt[N], np.int64)
     sgn = np.empty(cnt[N], np.int8)
+    own = np.empty(cnt[N], np.int32)
     for p in range(pairs.shape[0]):
         for s in range(2):
             k = pairs[p, s]
             idx[fill[k]] = p
             sgn[fill[k]] = 1 if s == 0 else -1
+            own[fill[k]] = k
             fill[k] += 1
-    return cnt, idx, sgn
+    return cnt, idx, sgn, own
 
 
 def brute_force_pairs(x, r, alive, L, periodic, reach):

@@ -91,5 +91,5 @@ def permute(s, perm):
         C.g[np.ix_(t, [L.G_ARM, L.G_ARM + 1])] = C.g[np.ix_(t, [L.G_ARM + 1, L.G_ARM])]
         C.f[t] *= -1.0                              # the force on (the new) i; the torques change places
         C.ti[t], C.tj[t] = C.tj[t], C.ti[t]
-        start, idx, sgn = particle_pairs(C.ij, s.N)
-        s.pair_list = C._replace(start=start, idx=idx, sgn=sgn)
+        start, idx, sgn, own = particle_pairs(C.ij, s.N)
+        s.pair_list = C._replace(start=start, idx=idx, sgn=sgn, own=own)

@@ -14,8 +14,8 @@ Pairs (P listed pairs): ij (P,2) the particle indices i < j; h (P,NH) p (P,NP) g
     parameters and law output (agglo/contact/layout.py); n f ti tj (P,3) normal, force on i, torques on i
     and j; rel (P,2) energy released at breaks (R_HYST, R_SPRING); bond (P,) bool mirrors h[:, H_BOND];
     part (blocks, NMECH + NSLIP) per-block power sums and the step's slip dissipation and stiffness work
-    (S_SLIDE ... S_STIFF; added to the tallies' totals each step, no per-pair row); start idx sgn: the
-    pairs of each particle (CSR, agglo.partition.particle_pairs).
+    (S_SLIDE ... S_STIFF; added to the tallies' totals each step, no per-pair row); start idx sgn own: the
+    pairs of each particle (CSR, agglo.partition.particle_pairs; own: the particle of each entry).
 Walls (NW walls): geom (NW,8) mat (NW,) int; h p g n rel slip as for the pairs, per particle and wall
     (N, NW, ...); part (blocks, NW + 1) per-block wall and body-force power sums.
 Tallies: work (NMECH + 1) the kick-drift-kick work by mechanism (agglo.contact.wrench W_*) and of the
@@ -30,7 +30,7 @@ from collections import namedtuple
 from .contact.wrench import NW as NMECH
 
 Particles = namedtuple("Particles", "x v w F T fb r invm invI mat alive xref")
-Pairs = namedtuple("Pairs", "ij h p g n f ti tj rel bond part start idx sgn")
+Pairs = namedtuple("Pairs", "ij h p g n f ti tj rel bond part start idx sgn own")
 Walls = namedtuple("Walls", "geom mat h p g n rel slip part")
 Tallies = namedtuple("Tallies", "work totals trav dbuf")
 Field = namedtuple("Field", "mp lo Lb periodic gvec fp grid gas seed")

@@ -52,5 +52,6 @@ def test_history_survives_rebuild():
     pos = np.array([4, 0, 3, 1, 2])
     carry_history(old[shuffle], np.argsort(shuffle), hist[shuffle], new, 8, pos, out)
     assert out.tolist() == [[0, 0], [0, 0], [6, 7], [4, 5], [0, 1]]
-    start, idx, sgn = particle_pairs(new, 8)
+    start, idx, sgn, own = particle_pairs(new, 8)
     assert list(idx[start[4]:start[5]]) == [1, 4] and list(sgn[start[4]:start[5]]) == [-1, 1]
+    assert all((own[start[i]:start[i + 1]] == i).all() for i in range(8))

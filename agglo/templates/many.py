@@ -191,7 +191,7 @@ def particle_pass(P, C, W, dbuf, E, step, dt, kick, drift, power):
     only its own rows. Returns (the summed wall and body-force powers, the largest |v|^2)."""
     x, v, w, F, T, fb, r, invm, invI = P.x, P.v, P.w, P.F, P.T, P.fb, P.r, P.invm, P.invI
     mat, alive = P.mat, P.alive
-    csr_start, csr_idx, csr_sgn, pf, pti, ptj, pbond = C.start, C.idx, C.sgn, C.f, C.ti, C.tj, C.bond
+    csr_start, csr_idx, csr_sgn, csr_own, pf, pti, ptj, pbond = C.start, C.idx, C.sgn, C.own, C.f, C.ti, C.tj, C.bond
     wgeom, wmat, wh, wpp, wg, wn, wrel, wslip, wpart = W.geom, W.mat, W.h, W.p, W.g, W.n, W.rel, W.slip, W.part
     mp, lo, Lb, periodic, gvec, fp, grid, gas, seed = E.mp, E.lo, E.Lb, E.periodic, E.gvec, E.fp, E.grid, E.gas, E.seed
     zero = np.zeros(3)
@@ -208,7 +208,25 @@ def particle_pass(P, C, W, dbuf, E, step, dt, kick, drift, power):
         acc = np.zeros(NMECH + 1)
         pw = np.empty(NMECH)
         vmax2 = 0.0
-        for i in range(blk * PB, min(N, (blk + 1) * PB)):
+        i0, i1 = blk * PB, min(N, (blk + 1) * PB)
+        # the block's pair forces and torques, gathered in one flat walk over its CSR entries (each
+        # particle's in pair order, as a loop per particle would add them): columns f, t, bond count
+        fsum = np.zeros((PB, 7))
+        for t in range(csr_start[i0], csr_start[i1]):
+            q = csr_idx[t]
+            if not pbond[q]:
+                continue        # apart: its pf, pti, ptj are zero (one byte read instead of three rows)
+            ib = csr_own[t] - i0
+            if csr_sgn[t] > 0:
+                for c in range(3):
+                    fsum[ib, c] += pf[q, c]
+                    fsum[ib, 3 + c] += pti[q, c]
+            else:
+                for c in range(3):
+                    fsum[ib, c] -= pf[q, c]
+                    fsum[ib, 3 + c] += ptj[q, c]
+            fsum[ib, 6] += 1.0
+        for i in range(i0, i1):
             if HAS_WALLS or HAS_BODY:
                 if power > 0 and alive[i]:
                     old_state_power(i, a, b, wg, wn, r, v, w, F, T, invm, invI, fb, acc, pw, sc[11:16])
@@ -219,7 +237,8 @@ def particle_pass(P, C, W, dbuf, E, step, dt, kick, drift, power):
             wp1 = w[i, 1] + T[i, 1] * invI[i] * h
             wp2 = w[i, 2] + T[i, 2] * invI[i] * h
             # the new force and torque accumulate in scalars and are stored once
-            f0 = f1 = f2 = t0 = t1 = t2 = 0.0
+            ib = i - i0
+            f0, f1, f2, t0, t1, t2 = fsum[ib, 0], fsum[ib, 1], fsum[ib, 2], fsum[ib, 3], fsum[ib, 4], fsum[ib, 5]
             if HAS_BODY:  # (no body forces: fb is never touched)
                 for k in range(3):
                     fb[i, k] = 0.0
@@ -228,19 +247,7 @@ def particle_pass(P, C, W, dbuf, E, step, dt, kick, drift, power):
                     F[i, k] = 0.0
                     T[i, k] = 0.0
                 continue
-            bonds = 0
-            for t in range(csr_start[i], csr_start[i + 1]):
-                q = csr_idx[t]
-                if not pbond[q]:
-                    continue        # apart: its pf, pti, ptj are zero (one byte read instead of three rows)
-                bonds += 1
-                if csr_sgn[t] > 0:
-                    f0, f1, f2 = f0 + pf[q, 0], f1 + pf[q, 1], f2 + pf[q, 2]
-                    t0, t1, t2 = t0 + pti[q, 0], t1 + pti[q, 1], t2 + pti[q, 2]
-                else:
-                    f0, f1, f2 = f0 - pf[q, 0], f1 - pf[q, 1], f2 - pf[q, 2]
-                    t0, t1, t2 = t0 + ptj[q, 0], t1 + ptj[q, 1], t2 + ptj[q, 2]
-            if not (HAS_WALLS or HAS_BODY) and bonds == 0 and (
+            if not (HAS_WALLS or HAS_BODY) and fsum[ib, 6] == 0.0 and (
                     csr_start[i] == csr_start[i + 1] or (F[i, 0] == 0.0 and F[i, 1] == 0.0 and F[i, 2] == 0.0
                                                          and T[i, 0] == 0.0 and T[i, 1] == 0.0 and T[i, 2] == 0.0)):
                 # no force now and none the step before: v and w do not change, F = T = 0 stay; only the
