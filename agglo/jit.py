@@ -28,10 +28,16 @@ _REGISTERED = set()        # ids of the helpers registered with numba
 _NUMBA = None              # the numba module, once loaded
 
 
+_INLINED = set()           # ids of the helpers marked hot_inlined
+
+
 def _register(fn):
     if id(fn) not in _REGISTERED:
         from numba.extending import register_jitable
-        register_jitable(_nrt=False)(fn)
+        if id(fn) in _INLINED:
+            register_jitable(_nrt=False, inline="always")(fn)
+        else:
+            register_jitable(_nrt=False)(fn)
         _REGISTERED.add(id(fn))
 
 
@@ -61,6 +67,18 @@ def hot(fn):
     if _NUMBA is not None or "numba" in sys.modules:
         load_numba()
     return fn
+
+
+def hot_inlined(fn):
+    """:func:`hot`, and inlined by numba into each caller (``register_jitable(inline="always")``): for the
+    few large helpers of the per-contact chain (``evaluate``, the composed law, the normal and the spring
+    slots). LLVM does not inline functions that large, and a call passes every array argument as a
+    structure of seven words, so these calls cost more than the arithmetic they make: the composed law on
+    the bonded rows of DENSE20K after 20000 steps takes 56 ns inlined against 104 ns called
+    (benchmarks/PROFILE.md). Inlining everything would cost compile time (a cold DENSE20K kernel took 135 s
+    instead of 32 s): only these."""
+    _INLINED.add(id(fn))
+    return hot(fn)
 
 
 _COMPILED = {}

@@ -7,12 +7,12 @@ those at the evaluation time (dampers use them), the ``_drift`` ones those that 
 last step (springs advance with them). Fills ``g`` (agglo/contact/layout.py) and updates the history ``h``.
 """
 from BOUND_BY_GENERATOR import damping, normal, rolling, sliding, twisting
-from agglo.jit import hot
+from agglo.jit import hot_inlined
 
 from agglo.contact import layout as L
 
 
-@hot
+@hot_inlined
 def law(p, h, delta, n, vn, vs, vs_drift, wrel, wrel_drift, dt, g):
     a = normal(p, h, delta, g)
     damping(p, a, vn, g)
