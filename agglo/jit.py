@@ -26,8 +26,6 @@ import sys
 _PENDING = []              # helpers marked and not yet registered
 _REGISTERED = set()        # ids of the helpers registered with numba
 _NUMBA = None              # the numba module, once loaded
-
-
 _INLINED = set()           # ids of the helpers marked hot_inlined
 
 
@@ -71,12 +69,12 @@ def hot(fn):
 
 def hot_inlined(fn):
     """:func:`hot`, and inlined by numba into each caller (``register_jitable(inline="always")``): for the
-    few large helpers of the per-contact chain (``evaluate``, the composed law, the normal and the spring
-    slots). LLVM does not inline functions that large, and a call passes every array argument as a
-    structure of seven words, so these calls cost more than the arithmetic they make: the composed law on
-    the bonded rows of DENSE20K after 20000 steps takes 56 ns inlined against 104 ns called
-    (benchmarks/PROFILE.md). Inlining everything would cost compile time (a cold DENSE20K kernel took 135 s
-    instead of 32 s): only these."""
+    few large helpers of the per-contact chain (the composed law, the JKR normal slot, the sliding and
+    rolling springs). LLVM leaves functions that large as calls, and a call passes every array argument as
+    a structure of seven words, so these calls cost about as much as the arithmetic they make: the composed
+    law on the bonded rows of DENSE20K after 20000 steps takes 58 ns inlined against 108 ns called
+    (``python benchmarks/call_cost.py``). Inlining every helper would cost compile time (a cold DENSE20K
+    kernel 135 s, against 32 s with none and 40 s with these): only these."""
     _INLINED.add(id(fn))
     return hot(fn)
 
