@@ -63,8 +63,8 @@ def main(argv=None):
     try:
         cmds = {"python -c pass": [sys.executable, "-c", "pass"],
                 "numba floor (1 cached njit)": [sys.executable, "-c", "from agglo.jit import compiled; "
-                                                "from agglo.contact.params import jkr_scales; "
-                                                "compiled(jkr_scales)(2.5e-6, 1e10, 0.015)"],
+                                                "from agglo.fluid import cunningham; "
+                                                "compiled(cunningham)(1e-6, 6.8e-8)"],
                 "agglo collide": [sys.executable, "-m", "agglo", "collide"],
                 "collide, numba kernel": [sys.executable, "-c", "import agglo, agglo.pair as P; "
                                           "P.INTERPRETED_BUDGET_S = 0; agglo.collide()"],
