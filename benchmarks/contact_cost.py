@@ -4,8 +4,10 @@ pair of DENSE20K after S steps (its parameters, history and outputs), N times, b
 
     python benchmarks/contact_cost.py [S] [N]          # defaults 3000 and 2000000
 
-The history row is copied and restored around each call (so every call sees the same state); the copy's
-cost is timed on its own and taken off. Compare with the pair pass per contact of
+The history row is copied into a scratch row and restored around each call (so every call sees the same
+state; no allocation in the loop, which numba's inlining of the law, agglo.jit.hot_inlined, would otherwise
+slow down); the copy's cost is timed on its own and taken off. The pair's separation is taken with the
+minimum image (the scene is a periodic cube). Compare with the pair pass per contact of
 ``benchmarks/profile_passes.py`` at a late state: what the loop does not see (memory traffic of the pair rows
 and of both particles, branch history) is the difference (benchmarks/PROFILE.md).
 """
@@ -31,6 +33,7 @@ q = int(np.flatnonzero(C.bond)[0])
 p, h, g = C.p[q].copy(), C.h[q].copy(), C.g[q].copy()
 i, j = C.ij[q]
 d = s.particles.x[j] - s.particles.x[i]
+d -= s.Lb * np.round(d / s.Lb)                  # minimum image (periodic cube): a pair across an edge too
 dist = float(np.sqrt(d @ d))
 n = d / dist
 delta = float(s.particles.r[i] + s.particles.r[j] - dist)
@@ -41,8 +44,9 @@ vj, wj = -vi, -wi
 
 @njit
 def copy_only(n_calls, h):
+    h0 = np.empty_like(h)
     for _ in range(n_calls):
-        h0 = h.copy()
+        h0[:] = h
         h[:] = h0
     return h[0]
 
@@ -50,8 +54,9 @@ def copy_only(n_calls, h):
 @njit
 def law_loop(n_calls, p, h, g, delta, n, dt):
     vs, wr = np.array([1e-4, 2e-5, 0.0]), np.array([1.0, 2.0, 0.5])
+    h0 = np.empty_like(h)
     for _ in range(n_calls):
-        h0 = h.copy()
+        h0[:] = h
         law(p, h, delta, n, 1e-4, vs, vs, wr, wr, dt, g)
         h[:] = h0
     return g[0]
@@ -60,8 +65,9 @@ def law_loop(n_calls, p, h, g, delta, n, dt):
 @njit
 def evaluate_loop(n_calls, p, h, g, delta, n, vi, vj, wi, wj, dt):
     sc, rel = np.empty((4, 3)), np.zeros(2)
+    h0 = np.empty_like(h)
     for _ in range(n_calls):
-        h0 = h.copy()
+        h0[:] = h
         evaluate(p, h, g, delta, n, 1e-6, 1e-6, vi, vj, wi, wj, vi, vj, wi, wj, dt, False, rel, sc)
         h[:] = h0
     return g[0]
