@@ -72,7 +72,7 @@ def law_loop(**options):
 
 
 @njit(parallel=True)
-def gather_nested(start, idx, sgn, own, pf, pti, ptj, pbond, out):
+def gather_nested(start, idx, sgn, own, pf, pti, ptj, pbond, out):       # (own unused: the same arguments)
     N = out.shape[0]
     for blk in prange((N + PB - 1) // PB):
         for i in range(blk * PB, min(N, (blk + 1) * PB)):
