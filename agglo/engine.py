@@ -71,7 +71,7 @@ class System:
                            brownian=bool(brownian), finite_re=bool(finite_re and flow is not None),
                            lammps_region_walls=region_walls == "lammps2025" and any(map(lammps_region_wall, wgeom)))
         self.kernel = generate(
-            "many", self.sel, functions={"flow": FLOWS[flow or "uniform"]},
+            "many", self.sel, functions={"flow": FLOWS[flow or "uniform"]}, inline=True,
             HAS_WALLS=self.pieces["walls"], HAS_GRAVITY=self.pieces["gravity"], HAS_DRAG=self.pieces["drag"],
             HAS_BROWNIAN=self.pieces["brownian"], FINITE_RE=self.pieces["finite_re"],
             HAS_BODY=self.pieces["gravity"] or self.pieces["drag"] or self.pieces["brownian"],

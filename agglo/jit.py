@@ -26,16 +26,14 @@ import sys
 _PENDING = []              # helpers marked and not yet registered
 _REGISTERED = set()        # ids of the helpers registered with numba
 _NUMBA = None              # the numba module, once loaded
-_INLINED = set()           # ids of the helpers marked hot_inlined
+_INLINED = set()           # ids of the inlined copies made by inlined()
+_COPIES = {}               # id of a helper -> its inlined copy
 
 
 def _register(fn):
     if id(fn) not in _REGISTERED:
         from numba.extending import register_jitable
-        if id(fn) in _INLINED:
-            register_jitable(_nrt=False, inline="always")(fn)
-        else:
-            register_jitable(_nrt=False)(fn)
+        register_jitable(_nrt=False, inline="always" if id(fn) in _INLINED else "never")(fn)
         _REGISTERED.add(id(fn))
 
 
@@ -67,16 +65,33 @@ def hot(fn):
     return fn
 
 
-def hot_inlined(fn):
-    """:func:`hot`, and inlined by numba into each caller (``register_jitable(inline="always")``): for the
-    few large helpers of the per-contact chain (the composed law, the JKR normal slot, the sliding and
-    rolling springs). LLVM leaves functions that large as calls, and a call passes every array argument as
-    a structure of seven words, so these calls cost about as much as the arithmetic they make: the composed
-    law on the bonded rows of DENSE20K after 20000 steps takes 58 ns inlined against 108 ns called
-    (``python benchmarks/call_cost.py``). Inlining every helper would cost compile time (a cold DENSE20K
-    kernel 135 s, against 32 s with none and 40 s with these): only these."""
-    _INLINED.add(id(fn))
+def hot_large(fn):
+    """:func:`hot`, for the few large helpers of the per-contact chain (the JKR normal slot, the sliding and
+    rolling springs; the composed law of templates/law.py): a kernel that asks for it
+    (:func:`agglo.kernels.generate` with ``inline=True``, the many-body engine) binds an :func:`inlined`
+    copy of each. Marking changes nothing else: everywhere else they stay calls."""
+    fn.large_helper = True
     return hot(fn)
+
+
+def inlined(fn):
+    """A copy of helper ``fn`` that numba inlines into each caller (``register_jitable(inline="always")``),
+    one copy per helper and process; ``fn`` itself stays a call. LLVM leaves functions as large as the
+    composed law, the JKR normal slot and the sliding spring as calls, and a call passes every array
+    argument as a structure of seven words, so those calls cost about as much as the arithmetic they make:
+    the composed law on the bonded rows of DENSE20K after 20000 steps takes 58 ns inlined against 108 ns
+    called (``python benchmarks/call_cost.py``). The copies go into the many-body kernel only: inlined into
+    the pair kernels too they doubled a pair kernel's cold compile (20.4 s against 11.9 s) for no gain
+    (``python benchmarks/pair.py``); every helper inlined made a cold DENSE20K kernel 135 s, against 32 s
+    with none and 40 s with these."""
+    if id(fn) not in _COPIES:
+        import types
+        copy = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__, fn.__closure__)
+        copy.__doc__, copy.__qualname__, copy.__module__ = fn.__doc__, fn.__qualname__, fn.__module__
+        _COPIES[id(fn)] = copy
+        _INLINED.add(id(copy))
+        hot(copy)
+    return _COPIES[id(fn)]
 
 
 _COMPILED = {}

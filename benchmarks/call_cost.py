@@ -6,7 +6,7 @@ steps (default 20000), alternating R rounds (default 5), medians printed:
 1. The composed contact law (JKR normal, damping, sliding, twisting; rolling off, as benchmarks/coag.py
    runs it) over every bonded row in list order, its pieces registered with numba as called helpers
    (``register_jitable(_nrt=False)``, what ``agglo.jit.hot`` does) against inlined ones
-   (``inline="always"``, what ``agglo.jit.hot_inlined`` does). Each round runs the same rows from the
+   (``inline="always"``, what ``agglo.jit.inlined`` copies do in the many-body kernel). Each round runs the same rows from the
    same history.
 2. The gather of the pair forces and torques per particle (templates/many.py particle_pass): a loop over
    each particle's CSR entries against one flat walk over a block's entries with the particle of each

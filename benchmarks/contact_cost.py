@@ -5,7 +5,7 @@ pair of DENSE20K after S steps (its parameters, history and outputs), N times, b
     python benchmarks/contact_cost.py [S] [N]          # defaults 3000 and 2000000
 
 The history row is copied into a scratch row and restored around each call (so every call sees the same
-state; no allocation in the loop, which numba's inlining of the law, agglo.jit.hot_inlined, would otherwise
+state; no allocation in the loop, which numba's inlining of the law, agglo.jit.inlined, would otherwise
 slow down); the copy's cost is timed on its own and taken off. The pair's separation is taken with the
 minimum image (the scene is a periodic cube). Compare with the pair pass per contact of
 ``benchmarks/profile_passes.py`` at a late state: what the loop does not see (memory traffic of the pair rows

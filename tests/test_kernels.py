@@ -45,6 +45,33 @@ def test_the_shipped_templates_pass_and_a_missing_binding_is_refused():
                       {"flow": FLOWS["uniform"]})
 
 
+def test_the_many_body_kernel_alone_binds_inlined_copies_of_the_large_helpers():
+    """The many-body kernel binds agglo.jit.inlined copies of the large slot functions and of the law; the
+    pair kernel calls them; numba splices a copy's body into its caller and leaves the helper itself a call
+    (its typed IR shows the call)."""
+    import numpy as np
+
+    from agglo.contact.jkr import normal_jkr
+    from agglo.jit import inlined, njit
+    many = module_source("many", DEFAULT_SELECTION, MANY, {"flow": FLOWS["uniform"]}, inline=True)
+    for line in ("normal = inlined(normal_jkr)", "sliding = inlined(sliding_spring)",
+                 "rolling = inlined(rolling_spring)", "law = inlined(law)"):
+        assert line in many
+    assert "from agglo.contact.damping import damping_viscous as damping" in many     # small: left a call
+    assert "= inlined(" not in module_source("pair", DEFAULT_SELECTION, dict(IS_WALL=False))
+    copy = inlined(normal_jkr)
+    assert copy is inlined(normal_jkr) and copy is not normal_jkr and copy.__doc__ == normal_jkr.__doc__
+
+    def caller(f):
+        return njit(lambda p, h, g: f(p, h, 1e-9, g))
+    p, h, g = np.zeros(L.NP), np.zeros(L.NH), np.zeros(L.NG)
+    p[L.P_R], p[L.P_EEFF], p[L.P_C], p[L.P_K2] = 1e-6, 1e9, 1.0, 1.0
+    called, spliced = caller(normal_jkr), caller(copy)
+    assert called(p, h, g.copy()) == spliced(p, h, g.copy())
+    typed = lambda k: str(k.overloads[k.signatures[0]].type_annotation)
+    assert "normal_jkr" in typed(called) and "normal_jkr" not in typed(spliced)
+
+
 def test_cache_key_covers_only_the_kernel_sources(tmp_path):
     src = module_source("many", DEFAULT_SELECTION, MANY, {"flow": FLOWS["uniform"]})
     root = tmp_path / "agglo"

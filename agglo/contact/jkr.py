@@ -32,7 +32,7 @@ and twisting laws.
 """
 import math
 
-from ..jit import hot, hot_inlined
+from ..jit import hot, hot_large
 
 from . import layout as L
 
@@ -132,7 +132,7 @@ def landmarks(R, E, gamma, break_at="overlap"):
                 a_break=p[L.P_ABREAK], delta_break=p[L.P_DBREAK], U0=p[L.P_U0], U_break=p[L.P_UBREAK], s_b=p[L.P_SB])
 
 
-@hot_inlined
+@hot_large
 def normal_jkr(p, h, delta, g):
     """Normal slot: contact radius, elastic force (repulsive > 0), the critical normal force of the
     friction limits |F_ne + 2 F_C| (Marshall 2009: adhesion lets a contact carry friction at zero load) and

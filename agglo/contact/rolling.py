@@ -22,7 +22,7 @@ the dashpot's work included, is tallied as ``rolling``. With gamma = 0 (Hertz) k
 """
 import math
 
-from ..jit import hot, hot_inlined
+from ..jit import hot, hot_large
 
 from . import layout as L
 
@@ -32,7 +32,7 @@ L.declare('rolling', params=('R', 'K2', 'XICRIT'),
 from .sliding import keep_in_plane, spring_step_energy
 
 
-@hot_inlined
+@hot_large
 def rolling_spring(p, h, a, n, wrel, wrel_drift, dt, g):
     R = p[L.P_R]
     kap = p[L.P_K2] * a * math.sqrt(a) / R       # k_R/R (a^1.5 as a sqrt(a): no pow call)

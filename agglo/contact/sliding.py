@@ -26,7 +26,7 @@ work (:func:`spring_step_energy`), so the budget converges at second order.
 """
 import math
 
-from ..jit import hot, hot_inlined
+from ..jit import hot, hot_large
 
 from . import layout as L
 
@@ -66,7 +66,7 @@ def spring_step_energy(k_old, k, o0, o1, o2, t0, t1, t2, n0, n1, n2):
     return S, D
 
 
-@hot_inlined
+@hot_large
 def sliding_spring(p, h, a, n, vs, vs_drift, dt, g):
     k = 8.0 * p[L.P_GEFF] * a
     k_old = 8.0 * p[L.P_GEFF] * h[L.H_A]

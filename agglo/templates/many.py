@@ -66,12 +66,11 @@ def evaluate(p, h, g, delta, n, ai, aj, vi_p, vj_p, wi_p, wj_p, vi_d, vj_d, wi_d
     relative_kinematics(n, ai, aj, vi_d, vj_d, wi_d, wj_d, vsd, wrd)
     vn = relative_kinematics(n, ai, aj, vi_p, vj_p, wi_p, wj_p, vs, wr)
     g[L.G_ARM], g[L.G_ARM + 1] = ai, aj
+    law(p, h, delta, n, vn, vs, vsd, wr, wrd, 0.0 if new else dt, g)     # one call: one inlined copy
     if new:
-        law(p, h, delta, n, vn, vs, vsd, wr, wrd, 0.0, g)
         h[L.H_UOFF] = g[L.G_UN]          # the bond formed here: its stored energy starts at zero
         g[L.G_UN] = 0.0
         return 0
-    law(p, h, delta, n, vn, vs, vsd, wr, wrd, dt, g)
     if delta <= p[L.P_DBREAK]:
         rel[R_HYST] += g[L.G_UN]
         rel[R_SPRING] += g[L.G_UT] + g[L.G_UR] + g[L.G_UQ]
