@@ -14,7 +14,7 @@ JKR hysteresis and the energy left in its springs at a break.
 import math
 
 import numpy as np
-from agglo.jit import hot, njit, prange
+from agglo.jit import hot, inlined, njit, prange
 
 from BOUND_BY_GENERATOR import (BREAK_OVERLAP, DAMP_FACTOR, FINITE_RE, HAS_BODY, HAS_BROWNIAN, HAS_DRAG, HAS_GRAVITY,
                                 HAS_WALLS, LAMMPS_REGION_WALLS, flow, law)
@@ -57,7 +57,7 @@ def break_at_zero_overlap(p):
     p[L.P_UBREAK] = 0.0
 
 
-@hot
+@inlined
 def evaluate(p, h, g, delta, n, ai, aj, vi_p, vj_p, wi_p, wj_p, vi_d, vj_d, wi_d, wj_d, dt, new, rel, sc):
     """One contact with torque arms ai, aj: law (or first touch), then the break test. Returns 1 if the bond
     broke. The arms are kept in g with the forces (their power is taken with them). ``sc`` (4, 3) is the
