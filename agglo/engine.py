@@ -266,7 +266,7 @@ class System:
         k = self.kernel
         zero = np.zeros_like(self.F)
         tp = k.pair_pass(self.particles._replace(F=zero, T=zero), self.pair_list, self.field, 0.0, 0.0, 0)
-        self.totals[TOT_SLIDE:TOT_SLIDE + NSLIP] += tp[NMECH:]
+        k.add_pair_pass(tp, self.work, self.totals, 0.0)
         self.F[:], self.T[:] = 0.0, 0.0
         k.particle_pass(self.particles, self.pair_list, self.wall_contacts, self.dbuf, self.field, self.step,
                         self.dt, False, False, 0)

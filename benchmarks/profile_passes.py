@@ -22,8 +22,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 from coag import build, scene_file, cell_ordered  # noqa: E402
-from agglo.contact.wrench import NW as NMECH  # noqa: E402
-from agglo.state import NSLIP, TOT_SLIDE, TRAV_BOUND, TRAV_REBUILD  # noqa: E402
+from agglo.state import TRAV_BOUND, TRAV_REBUILD  # noqa: E402
 
 
 def drive(s, steps):
@@ -48,8 +47,7 @@ def drive(s, steps):
             first = False
             t1 = time.perf_counter()
             tp = k.pair_pass(s.particles, s.pair_list, s.field, h, s.dt, pw)
-            s.work[:-1] += tp[:NMECH] * 0.25 * s.dt
-            s.totals[TOT_SLIDE:TOT_SLIDE + NSLIP] += tp[NMECH:]
+            k.add_pair_pass(tp, s.work, s.totals, s.dt)
             t2 = time.perf_counter()
             wp, vmax2 = k.particle_pass(s.particles, s.pair_list, s.wall_contacts, s.dbuf, s.field, s.step, s.dt,
                                         True, not last, pw)

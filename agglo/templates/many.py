@@ -176,6 +176,16 @@ def pair_pass(P, C, E, h, dt, power):
     return tot
 
 
+@hot
+def add_pair_pass(tp, work, totals, dt):
+    """Add the result ``tp`` of a pair_pass to the tallies: its powers times dt/4 to the work (each is taken
+    against a sum of four half-kick velocities, see pair_pass), its slip and stiffness work to the totals."""
+    for k in range(NMECH):
+        work[k] += tp[k] * 0.25 * dt
+    for k in range(NSLIP):
+        totals[TOT_SLIDE + k] += tp[NMECH + k]
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def particle_pass(P, C, W, dbuf, E, step, dt, kick, drift, power):
     """Per particle of P: gather its pair forces, its wall contacts, body forces, then (if kick) the closing half
@@ -477,8 +487,7 @@ def advance(nsteps, step0, dt, skin, P, C, W, T, E):
         last = s == nsteps - 1 or trav[TRAV_BOUND] > half
         pw = 1 if s == 0 else 2
         tp = pair_pass(P, C, E, h, dt, pw)
-        work[:NMECH] += tp[:NMECH] * 0.25 * dt
-        totals[TOT_SLIDE:TOT_SLIDE + NSLIP] += tp[NMECH:]
+        add_pair_pass(tp, work, totals, dt)
         wp, vmax2 = particle_pass(P, C, W, dbuf, E, step0 + s, dt, True, not last, pw)
         work += wp * 0.25 * dt
         if last:                          # the closing half kick's power of the last step
