@@ -49,7 +49,7 @@ def test_switched_off_pieces_are_not_in_the_kernel(tmp_path):
     d["forces"] = {"gravity": [0, 0, -9.81]}
     sysm2, rep2 = Scene(d, "examples/coagulation_box.toml").build()
     src2 = open(sysm2.kernel.__file__).read()
-    assert "import rolling_spring as roll" in src2 and "HAS_GRAVITY = True" in src2
+    assert "rolling = inlined(rolling_spring)" in src2 and "HAS_GRAVITY = True" in src2      # inlined here
 
 
 def test_leaving_pieces_out_is_faster():
