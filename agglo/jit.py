@@ -27,7 +27,7 @@ _PENDING = []              # helpers marked and not yet registered
 _REGISTERED = set()        # ids of the helpers registered with numba
 _NUMBA = None              # the numba module, once loaded
 _INLINED = set()           # ids of the inlined copies made by inlined()
-_COPIES = {}               # id of a helper -> its inlined copy
+_COPIES = {}               # id of a helper -> (the helper, kept alive so that its id stays its own; its copy)
 
 
 def _register(fn):
@@ -76,22 +76,23 @@ def hot_large(fn):
 
 def inlined(fn):
     """A copy of helper ``fn`` that numba inlines into each caller (``register_jitable(inline="always")``),
-    one copy per helper and process; ``fn`` itself stays a call. LLVM leaves functions as large as the
-    composed law, the JKR normal slot and the sliding spring as calls, and a call passes every array
-    argument as a structure of seven words, so those calls cost about as much as the arithmetic they make:
-    the composed law on the bonded rows of DENSE20K after 20000 steps takes 58 ns inlined against 108 ns
-    called (``python benchmarks/call_cost.py``). The copies go into the many-body kernel only: inlined into
-    the pair kernels too they doubled a pair kernel's cold compile (20.4 s against 11.9 s) for no gain
-    (``python benchmarks/pair.py``); every helper inlined made a cold DENSE20K kernel 135 s, against 32 s
-    with none and 40 s with these."""
+    one copy per helper and process; ``fn`` itself stays a call. Also a decorator (``@inlined``: the
+    function is only ever inlined). LLVM leaves functions as large as the composed law, the JKR normal
+    slot and the sliding spring as calls, and a call passes every array argument as a structure of seven
+    words, so those calls cost about as much as the arithmetic they make: the composed law on the bonded
+    rows of DENSE20K after 20000 steps takes 58 ns inlined against 108 ns called (``python
+    benchmarks/call_cost.py``). The copies go into the many-body kernel only: inlined into the pair
+    kernels too they doubled a pair kernel's cold compile (21.8 and 18.7 s, against 11.8 and 10.0 s called)
+    for no gain (``python benchmarks/pair.py``); in an earlier trial every helper inlined made a cold
+    DENSE20K kernel 135 s, against 32 s with none and 40 s with these."""
     if id(fn) not in _COPIES:
         import types
         copy = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__, fn.__closure__)
         copy.__doc__, copy.__qualname__, copy.__module__ = fn.__doc__, fn.__qualname__, fn.__module__
-        _COPIES[id(fn)] = copy
+        _COPIES[id(fn)] = (fn, copy)
         _INLINED.add(id(copy))
         hot(copy)
-    return _COPIES[id(fn)]
+    return _COPIES[id(fn)][1]
 
 
 _COMPILED = {}

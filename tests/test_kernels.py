@@ -72,6 +72,26 @@ def test_the_many_body_kernel_alone_binds_inlined_copies_of_the_large_helpers():
     assert "normal_jkr" in typed(called) and "normal_jkr" not in typed(spliced)
 
 
+def test_each_function_gets_its_own_inlined_copy_even_after_the_last_is_freed():
+    """``@inlined`` drops the original function; a later function may then be made at the freed address
+    (the same id): it must still get a copy of its own code, not the earlier copy (each many-body kernel
+    module's evaluate, with its own globals: its law and constants). So the original is kept alive."""
+    import gc
+    import weakref
+
+    from agglo.jit import inlined
+    f = eval("lambda: 7")
+    copy, original = inlined(f), weakref.ref(f)
+    del f
+    gc.collect()
+    assert original() is not None and copy() == 7
+    from agglo.kernels import generate
+    one = generate("many", DEFAULT_SELECTION, {"flow": FLOWS["uniform"]}, inline=True, **MANY)
+    other = generate("many", dict(DEFAULT_SELECTION, rolling="none"), {"flow": FLOWS["uniform"]}, inline=True,
+                     **MANY)
+    assert one.evaluate.__globals__ is vars(one) and other.evaluate.__globals__ is vars(other)
+
+
 def test_cache_key_covers_only_the_kernel_sources(tmp_path):
     src = module_source("many", DEFAULT_SELECTION, MANY, {"flow": FLOWS["uniform"]})
     root = tmp_path / "agglo"
