@@ -2,7 +2,10 @@
 
 Targets (issue 2): one collision <= 2 ms, V_CN to 0.1 % at one angle <= 50 ms, on one core. The baseline
 run in the same process is scipy's solve_ivp integrating the same head-on collision in 1-D (the method
-REFERENCE.md used), so the printed ratio does not depend on how fast this machine is today.
+REFERENCE.md used), so the printed ratio does not depend on how fast this machine is today. The
+collisions are timed with the numba kernel (``kernel="numba"``): under the default ``auto`` a process's first
+collisions run as plain Python (no numba start-up for one collision; about 23 ms each), which this script
+timed against the 2 ms target until this release.
 
     python benchmarks/pair.py [--repeat 20] [--json]
 """
@@ -46,25 +49,25 @@ def main():
     from agglo.critical import critical_velocity
     from agglo.pair import PairSetup, collide
     s = PairSetup.make()
-    r = collide(v=0.2, theta=30, setup=s)
+    r = collide(v=0.2, theta=30, setup=s, kernel="numba")
     compile_s = r.compile_time_s
     one = []
     for _ in range(a.repeat):
         t = time.perf_counter()
-        r = collide(v=0.2, theta=30, setup=s)
+        r = collide(v=0.2, theta=30, setup=s, kernel="numba")
         one.append(time.perf_counter() - t)
-    kernel = statistics.median([collide(v=0.2, theta=30, setup=s).wall_time_s for _ in range(a.repeat)])
+    kernel = statistics.median([collide(v=0.2, theta=30, setup=s, kernel="numba").wall_time_s for _ in range(a.repeat)])
     crit = []
     for _ in range(max(3, a.repeat // 4)):
         c = critical_velocity(theta=45, rtol=1e-3)
         crit.append(c.wall_time_s)
     from agglo.contact.damping import effective_alpha
-    rh = collide(v=0.2, theta=0, setup=s)
+    rh = collide(v=0.2, theta=0, setup=s, kernel="numba")
     t = time.perf_counter()
     e_scipy = scipy_head_on(0.2, s.pp, s.lm, effective_alpha(s.pp.e0))
     t_scipy = time.perf_counter() - t
     t = time.perf_counter()
-    rh = collide(v=0.2, theta=0, setup=s)
+    rh = collide(v=0.2, theta=0, setup=s, kernel="numba")
     t_head = time.perf_counter() - t
     res = dict(import_s=t_import, compile_s=compile_s, collision_ms=1e3 * statistics.median(one),
                collision_kernel_ms=1e3 * kernel, steps=r.steps, vcn_bisection_ms=1e3 * statistics.median(crit),
