@@ -1,8 +1,10 @@
-"""Physics unchanged bit for bit across a code change: dump the final state of COAG2K (S steps, default 2000)
-and of the embedded demo scene (shortened to D steps, default 40000, with its sources, flow and fibre) to an
-npz, once with each version of the code, then compare the dumps with np.array_equal.
+"""Physics unchanged bit for bit across a code change: dump the final state of COAG2K (S steps, default 2000),
+of the contact-rich DENSE20K (K steps, default 4000; its particles listed by id, so the dump does not
+depend on the renumbering) and of the embedded demo scene (shortened to D steps, default 40000, with its
+sources, flow and fibre) to an npz, once with each version of the code, then compare the dumps with
+np.array_equal. The dump uses the benchmarks/coag.py of the checkout that ``agglo`` is imported from.
 
-    python benchmarks/bitwise.py dump OUT.npz [S D]
+    python benchmarks/bitwise.py dump OUT.npz [S D K]
     python benchmarks/bitwise.py cmp A.npz B.npz        # exit 1 on any difference
 
 History arrays are also compared after the one column permutation between the hand-indexed layout and the
@@ -16,7 +18,7 @@ import tomllib
 import numpy as np
 
 
-def dump(out, S=2000, D=40000):
+def dump(out, S=2000, D=40000, K=4000):
     import numba
     numba.set_num_threads(1)
     import importlib.resources
@@ -35,6 +37,11 @@ def dump(out, S=2000, D=40000):
     res.update(coag_x=s.x, coag_v=s.v, coag_w=s.w, coag_totals=s.totals, coag_work=s.work,
                coag_ph=s.ph, coag_pairs=s.pairs,
                coag_energy=np.array([E["kinetic"], E["elastic"], E["closure_error_J"]] + list(E["dissipated"].values())))
+    s = build(dict(np.load(scene_file("dense20k"))))
+    s.run(K)
+    o = s.live_by_id()
+    res.update(dense_x=s.x[o], dense_v=s.v[o], dense_w=s.w[o], dense_F=s.F[o], dense_T=s.T[o],
+               dense_totals=s.totals, dense_work=s.work, dense_contacts=np.array(s.contacts()))
     path = importlib.resources.files("agglo") / "scenes" / "fibre_deposition.toml"
     data = tomllib.loads(path.read_text())
     data["stop"] = dict(steps=D)

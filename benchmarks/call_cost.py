@@ -23,7 +23,7 @@ from numba.extending import register_jitable
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from coag import build, scene_file  # noqa: E402
+from coag import built_after  # noqa: E402
 import agglo.contact.damping as D  # noqa: E402
 import agglo.contact.jkr as J  # noqa: E402
 import agglo.contact.sliding as S  # noqa: E402
@@ -33,8 +33,7 @@ from agglo.partition import PB  # noqa: E402
 
 steps = int(sys.argv[1]) if len(sys.argv) > 1 else 20000
 rounds = int(sys.argv[2]) if len(sys.argv) > 2 else 5
-s = build(dict(np.load(scene_file("dense20k"))))
-s.run(steps)
+s = built_after("dense20k", steps)
 P, C = s.particles, s.pair_list
 bq = np.flatnonzero(C.bond)
 i, j = C.ij[bq, 0], C.ij[bq, 1]

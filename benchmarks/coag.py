@@ -54,6 +54,14 @@ def build(d, reps=1, sel=None, renumber=True):
     return s
 
 
+def built_after(scene, steps, **options):
+    """The system of published scene ``scene`` (:func:`build` with ``options``) advanced ``steps`` steps: the
+    late state that the in-process benchmarks time (call_cost, contact_cost, pair_pass_cost, bitwise)."""
+    s = build(dict(np.load(scene_file(scene))), **options)
+    s.run(steps)
+    return s
+
+
 def cell_ordered(d, ncell=42):
     """The scene with its particles in plain cell order (what a spatial sort gives)."""
     c = np.minimum((d["x"] / float(d["L"]) * ncell).astype(int), ncell - 1)

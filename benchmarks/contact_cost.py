@@ -20,13 +20,12 @@ from numba import njit
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from coag import build, scene_file  # noqa: E402
+from coag import built_after  # noqa: E402
 
 S = int(sys.argv[1]) if len(sys.argv) > 1 else 3000
 N = int(sys.argv[2]) if len(sys.argv) > 2 else 2_000_000
 
-s = build(dict(np.load(scene_file("dense20k"))))
-s.run(S)
+s = built_after("dense20k", S)
 k = s.kernel
 C = s.pair_list
 q = int(np.flatnonzero(C.bond)[0])

@@ -18,7 +18,7 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from coag import build, scene_file  # noqa: E402
+from coag import built_after  # noqa: E402
 import numba  # noqa: E402
 from agglo.partition import min_image  # noqa: E402
 
@@ -45,8 +45,7 @@ def apart_tests(pairs, bond, x, r, Lb, periodic):
 
 def main():
     numba.set_num_threads(1)
-    s = build(dict(np.load(scene_file("dense20k"))))
-    s.run(steps)
+    s = built_after("dense20k", steps)
     k, C, P = s.kernel, s.pair_list, s.particles
     saved = {f: getattr(C, f).copy() for f in C._fields}
     h = 0.5 * s.dt
