@@ -10,6 +10,12 @@ slow down); the copy's cost is timed on its own and taken off. The pair's separa
 minimum image (the scene is a periodic cube). Compare with the pair pass per contact of
 ``benchmarks/profile_passes.py`` at a late state: what the loop does not see (memory traffic of the pair rows
 and of both particles, branch history) is the difference (benchmarks/PROFILE.md).
+
+Caution: the kernel's law and ``evaluate`` are inlined copies (agglo.jit.inlined), so here they are
+inlined straight into this one-pair loop, and there they read slower than in the kernels (this release:
+law 144, evaluate 197 ns at S = 3000, against 54 ns for the same law over the bonded rows in
+``benchmarks/call_cost.py``). Not explained; for the kernels' own cost per contact use
+``benchmarks/pair_pass_cost.py``.
 """
 import os
 import sys
