@@ -70,3 +70,43 @@ def test_leaving_pieces_out_is_faster():
     assert not any(d["lean_pieces"].values()) and d["full_pieces"]["walls"] and d["full_pieces"]["drag"]
     assert d["ratio"] > 3, d
     assert set(d["import_s"]) == {"agglo", "criteria", "coupling"}
+
+
+def _speed_table():
+    import importlib.util
+    import os
+    path = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "speed_table.py")
+    spec = importlib.util.spec_from_file_location("speed_table", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_readme_speed_table_is_the_generated_block():
+    """The README's speed table sits between the markers benchmarks/speed_table.py writes, once, with a row
+    for each benchmark scene and the command that made it; the block's replacement leaves the rest of a
+    file alone and refuses a file without the markers."""
+    import os
+    st = _speed_table()
+    text = open(os.path.join(os.path.dirname(__file__), "..", "README.md")).read()
+    assert text.count(st.BEGIN) == 1 and text.count(st.END) == 1
+    block = text[text.index(st.BEGIN) + len(st.BEGIN):text.index(st.END)]
+    assert "benchmarks/speed_table.py --repeat" in block
+    rows = [line for line in block.splitlines() if line.startswith("| ") and "steps" not in line]
+    assert [r.split("|")[1].split()[0].rstrip(",") for r in rows] == ["COAG20K", "COAG2K", "DENSE20K", "DEPOSIT5K"]
+    assert all(len(r.split("|")) == 11 for r in rows)          # 9 columns, each filled (a "-" if not run)
+    other = f"before\n{st.BEGIN}\nold\n{st.END}\nafter\n"
+    assert st.replace_block(other, "new") == f"before\n{st.BEGIN}\nnew\n{st.END}\nafter\n"
+    assert st.replace_block("no markers here\n", "new") is None
+    assert st.replace_block(f"{st.END}\n{st.BEGIN}\n", "new") is None
+
+
+def test_speed_table_rows_carry_medians_and_ratios():
+    """render() prints each figure and ratio it is given and a dash for what was not run."""
+    st = _speed_table()
+    row = dict(label="X", version="29 Sep 2021", steps=10, agglo1=0.0478, lammps1=0.0510, ratio1=0.985,
+               agglo2=0.0261, best=0.0269, best_ranks=2, ratio_best=0.984, agglo_contacts=3904.0,
+               lammps_contacts=None)
+    out = st.render([row], dict(machine="m", repeat=3, date="d", minutes=1.0)).splitlines()
+    assert out[-1] == ("| X (LAMMPS 29 Sep 2021) | 10 | 0.0478 | 0.0510 | 0.98 | 0.0261 | 0.0269 (2 ranks) | 0.98 "
+                       "| 3904 / - |")
