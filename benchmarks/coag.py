@@ -11,7 +11,10 @@ spring, twisting on, rolling off), dt = 1e-9 s. The JIT is warmed (and cached) b
 is on the PATH (Debian package ``lammps``) the same steps run in LAMMPS here (on 1 .. --threads MPI ranks) and
 the ratios to the same rank count and to LAMMPS's best are printed.
 ``--scale N`` also times an N-particle replica (the scene tiled) for the cost-growth figure; ``--first N``
-times only the first N particles; ``--cell-order`` puts the particles in cell order first (agglo only).
+times only the first N particles; ``--sub-box F`` only those in the corner cube of edge F L, in that cube,
+periodic, less the few that would overlap across its faces: the same density in a state F^3 the size
+(whether the cost per particle-step depends on the state fitting in a core's cache);
+``--cell-order`` puts the particles in cell order first (agglo only).
 Prints us_per_particle_step, steps, threads, contacts_end, peak_rss_mb, memory per particle and contact.
 ``--repeat R`` runs R rounds, each agglo then LAMMPS (so each ratio is taken from runs a minute apart, not
 hours), prints every round's ratios and their medians; the figures printed above them are the last round's.
@@ -60,6 +63,27 @@ def built_after(scene, steps, **options):
     s = build(dict(np.load(scene_file(scene))), **options)
     s.run(steps)
     return s
+
+
+def sub_box(d, f):
+    """The particles of the scene in its corner cube of edge f L, in a periodic cube of that edge; of each pair
+    that overlaps across the new periodic faces the later particle is left out (the density stays that of
+    the scene)."""
+    if not 0.0 < f < 1.0:
+        raise SystemExit(f"--sub-box {f}: must be in (0, 1)")
+    L = float(d["L"]) * f
+    idx = np.nonzero(np.all(d["x"] < L, axis=1))[0]
+    x, r = d["x"][idx], d["radius"][idx]
+    drop = np.zeros(len(idx), bool)
+    for i in range(len(idx)):
+        if drop[i]:
+            continue
+        dx = x[i + 1:] - x[i]
+        dx -= L * np.round(dx / L)
+        hit = np.nonzero((dx ** 2).sum(1) < (r[i] + r[i + 1:]) ** 2)[0]
+        drop[i + 1 + hit] = True
+    keep = idx[~drop]
+    return dict(d, L=np.array(L), **{k: d[k][keep] for k in ("x", "v", "radius", "density")})
 
 
 def cell_ordered(d, ncell=42):
@@ -136,6 +160,7 @@ def main():
     ap.add_argument("--lammps", choices=("auto", "off"), default="auto")
     ap.add_argument("--scale", type=int, default=0, help="also time about this many particles (tiled scene)")
     ap.add_argument("--first", type=int, help="time only the first N particles of the scene (same box)")
+    ap.add_argument("--sub-box", type=float, help="time only the particles of the corner cube of edge F L (0 < F < 1)")
     ap.add_argument("--cell-order", action="store_true",
                     help="put the particles in cell order first (what a spatial sort would give)")
     ap.add_argument("--renumber", choices=("on", "off"), default="on",
@@ -163,17 +188,19 @@ def one_round(a):
     if a.force_threads:
         import agglo.engine
         agglo.engine.SERIAL_BELOW = 0
-    if a.first:
+    if a.first or a.sub_box:
         a.lammps = "off"                  # LAMMPS runs the whole scene file
     a.scene = scene_file(a.scene)
     d = dict(np.load(a.scene))
     if a.first:
         for k in ("x", "v", "radius", "density"):
             d[k] = d[k][:a.first]
+    if a.sub_box:
+        d = sub_box(d, a.sub_box)
     if a.cell_order:
         d = cell_ordered(d)
     res = dict(scene=os.path.basename(a.scene), steps=a.steps, threads=a.threads, dt=1e-9,
-               first=a.first, cell_order=a.cell_order, renumber=a.renumber)
+               first=a.first, sub_box=a.sub_box, cell_order=a.cell_order, renumber=a.renumber)
     ag = time_agglo(d, a.steps, renumber=a.renumber == "on")
     res.update(agglo=ag, us_per_particle_step=ag["us_per_particle_step"], contacts_end=ag["contacts_end"])
     if a.scale:
@@ -212,7 +239,7 @@ def report(a, res):
         print(f"scaled  {sc['N']} particles: {sc['us_per_particle_step']:.4f} us/particle-step "
               f"(x{res['growth']:.2f} per particle-step)")
     if a.lammps == "off":
-        print("lammps  not run (--lammps off, or --first: LAMMPS runs the whole scene)")
+        print("lammps  not run (--lammps off, or --first / --sub-box: LAMMPS runs the whole scene)")
     elif lm is None:
         print("lammps  not run (no lmp on PATH; apt-get install lammps)")
     elif "seconds" in lm:
