@@ -69,8 +69,6 @@ def sub_box(d, f):
     """The particles of the scene in its corner cube of edge f L, in a periodic cube of that edge; of each pair
     that overlaps across the new periodic faces the later particle is left out (the density stays that of
     the scene)."""
-    if not 0.0 < f < 1.0:
-        raise SystemExit(f"--sub-box {f}: must be in (0, 1)")
     L = float(d["L"]) * f
     idx = np.nonzero(np.all(d["x"] < L, axis=1))[0]
     x, r = d["x"][idx], d["radius"][idx]
@@ -172,6 +170,8 @@ def main():
     a = ap.parse_args()
     if a.repeat < 1:
         ap.error(f"--repeat {a.repeat}: must be >= 1")
+    if a.sub_box is not None and not 0.0 < a.sub_box < 1.0:
+        ap.error(f"--sub-box {a.sub_box}: must be in (0, 1)")
     rounds = [one_round(a) for _ in range(a.repeat)]
     res = rounds[-1]
     if a.repeat > 1:

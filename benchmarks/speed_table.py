@@ -82,7 +82,8 @@ def render(rows, meta):
             "LAMMPS best on 2 cores | agglo/LAMMPS best | contacts at end (agglo / LAMMPS) |")
     lines = [f"Microseconds per particle-step on this machine ({meta['machine']}), medians of {meta['repeat']} "
              f"rounds, each ratio the median of the ratios taken within one invocation; made by "
-             f"`python benchmarks/speed_table.py --repeat {meta['repeat']} --write README.md` on {meta['date']} "
+             f"`python benchmarks/speed_table.py --repeat {meta['repeat']}{' --quick' if meta.get('quick') else ''} "
+             f"--write README.md` on {meta['date']} "
              f"({meta['minutes']:.0f} min).", "", head, "|" + "---|" * 9]
     for r in rows:
         best = f"{fmt(r['best'])} ({r['best_ranks']} rank{'s' if r['best_ranks'] != 1 else ''})" \
@@ -159,7 +160,7 @@ def main():
                      ratio_best=median(deposit, "ratio_best"), agglo_contacts=median(deposit, "contacts"),
                      lammps_contacts=None))
     meta = dict(machine=f"{os.cpu_count()} cores, {cpu_model()}", repeat=repeat,
-                date=time.strftime("%Y-%m-%d"), minutes=(time.time() - t0) / 60)
+                date=time.strftime("%Y-%m-%d"), minutes=(time.time() - t0) / 60, quick=a.quick)
     table = render(rows, meta)
     print(table)
     if a.write:
