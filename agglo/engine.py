@@ -27,7 +27,7 @@ from .contact.wrench import NW as NMECH, W_ND, W_NEL, W_QD, W_QS, W_RD, W_RS, W_
 from .fluid import FLOWS
 from .jit import load_numba
 from .materials import M_E, M_GAMMA, M_NU, material_table
-from .partition import PB, carry_history, cell_counts, pair_list, particle_pairs
+from .partition import PB, carry_rows, cell_counts, match_pairs, pair_list, particle_pairs
 from .reorder import renumber
 from .state import (NREL, NSLIP, NTOT, TOT_HYST, TOT_IN, TOT_OUT, TOT_ROLL, TOT_SLIDE, TOT_SPRING, TOT_STIFF,
                     TOT_TWIST, TRAV_REBUILD, W_BODY, Field, Pairs, Particles, Tallies, Walls)
@@ -176,11 +176,13 @@ class System:
             self.skin = max(0.1 * rmax, 4 * dC)
         return 1.5 * dC + self.skin, rmax
 
-    def new_pairs(self, ij):
-        """A Pairs container for the listed pairs ``ij`` (P, 2), zeroed (history carried by the caller)."""
+    def new_pairs(self, ij, carried=False):
+        """A Pairs container for the listed pairs ``ij`` (P, 2), zeroed; ``carried``: h, p, g, n are left unset,
+        for a caller that fills every row (the history carried at a build)."""
         P = len(ij)
         start, idx, sgn, own = particle_pairs(ij, self.N)
-        return Pairs(ij=ij, h=np.zeros((P, L.NH)), p=np.zeros((P, L.NP)), g=np.zeros((P, L.NG)), n=np.zeros((P, 3)),
+        make = np.empty if carried else np.zeros
+        return Pairs(ij=ij, h=make((P, L.NH)), p=make((P, L.NP)), g=make((P, L.NG)), n=make((P, 3)),
                      f=np.zeros((P, 3)), ti=np.zeros((P, 3)), tj=np.zeros((P, 3)), rel=np.zeros((P, NREL)),
                      bond=np.zeros(P, np.bool_),                             # bond = h[:, H_BOND] > 0 (pair_pass)
                      part=np.zeros(((P + PB - 1) // PB, NMECH + NSLIP)),     # per-block power and slip sums
@@ -199,18 +201,16 @@ class System:
         new = pair_list(self.x, self.r, self.alive, self.lo, self.Lb, self.periodic, reach, nc)
         self.fold_pair_tallies()
         old = self.pair_list
-        old_order = np.argsort(old.ij[:, 0] * self.N + old.ij[:, 1], kind="stable")
-        keep = np.arange(len(new))
-        h = np.empty((len(new), L.NH))
-        carry_history(old.ij, old_order, old.h, new, self.N, keep, h)
-        bond = h[:, L.H_BOND] > 0
-        perm = contact_order(bond) if self.bonded_first else keep      # row q of the new list: sorted pair perm[q]
-        pos = np.empty_like(perm)
-        pos[perm] = keep
-        C = self.new_pairs(np.ascontiguousarray(new[perm]))
-        C.h[:] = h[perm]
-        for src, dst in ((old.p, C.p), (old.g, C.g), (old.n, C.n)):
-            carry_history(old.ij, old_order, src, new, self.N, pos, dst)
+        old_order = np.argsort(old.ij[:, 0] * self.N + old.ij[:, 1])     # (the keys are distinct)
+        src = match_pairs(old.ij, old_order, new, self.N)                # sorted new pair -> old row, or -1
+        bond = np.zeros(len(new), np.bool_)
+        listed = src >= 0
+        bond[listed] = old.h[src[listed], L.H_BOND] > 0
+        perm = contact_order(bond) if self.bonded_first else np.arange(len(new))  # row q: sorted pair perm[q]
+        C = self.new_pairs(np.ascontiguousarray(new[perm]), carried=True)
+        rows = src[perm]
+        for a, b in ((old.h, C.h), (old.p, C.p), (old.g, C.g), (old.n, C.n)):
+            carry_rows(rows, a, b)
         C.bond[:] = bond[perm]
         lost = int(old.h[:, L.H_BOND].sum() - C.h[:, L.H_BOND].sum()) if len(old.h) else 0
         if lost:

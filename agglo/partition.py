@@ -6,10 +6,12 @@ pair is always in the list and survives every rebuild. The list is rebuilt when 
 more than skin/2 since the last build. Cells are at least ``2 r_max + reach + skin`` wide; a periodic axis
 needs at least 3 cells (else every pair along it is checked through the minimum image).
 
-The build is deterministic and race-free in parallel: pass 1 counts each particle's partners (prange over
-particles, each writes only its own count), pass 2 fills each particle's own slice of the list, so the
-order never depends on thread timing. History (springs, bonded flag) is carried to the new list by merging
-the sorted pair keys ``i * N + j``.
+The build is deterministic and race-free in parallel: one scan (prange over particles) counts each
+particle's partners and keeps the first :data:`PARTNERS` of them in the particle's own row of a scratch
+array; after the prefix sum each particle fills its own slice of the list (from the scratch row, or by a
+second scan when it had more partners), so the order never depends on thread timing. History (springs,
+bonded flag) is carried to the new list by matching the pair keys ``i * N + j`` (:func:`match_pairs`,
+:func:`carry_rows`).
 """
 import math
 
@@ -19,6 +21,7 @@ from .jit import hot, njit, prange
 
 
 PB = 256     # pairs per block of the many-body pair loops (fixed blocks: sums independent of thread count)
+PARTNERS = 8  # partners j > i a particle's first scan keeps (DENSE20K: 1.1 on average); more: scanned again
 
 
 @hot
@@ -77,8 +80,9 @@ def _neighbour_cell(own, t, n, periodic):
 
 
 @njit(cache=True, inline="always")
-def _scan_range(i, t0, t1, xi0, xi1, xi2, ri, x, r, parts, L, periodic, reach, out, n0, n, write):
-    """Partners j > i among parts[t0:t1]; returns the running count n. Inlined (arrays in a call cost)."""
+def _scan_range(i, t0, t1, xi0, xi1, xi2, ri, x, r, parts, L, periodic, reach, out, n0, n, cap):
+    """Partners j > i among parts[t0:t1]; the first ``cap`` of the particle's partners go to out[n0:];
+    returns the running count n. Inlined (arrays in a call cost)."""
     for t in range(t0, t1):
         j = parts[t]
         if j <= i:
@@ -88,16 +92,16 @@ def _scan_range(i, t0, t1, xi0, xi1, xi2, ri, x, r, parts, L, periodic, reach, o
         d2 = min_image(x[j, 2] - xi2, L[2], periodic[2])
         lim = ri + r[j] + reach
         if d0 * d0 + d1 * d1 + d2 * d2 < lim * lim:
-            if write:
-                out[n0 + n, 0] = i
-                out[n0 + n, 1] = j
+            if n < cap:
+                out[n0 + n] = j
             n += 1
     return n
 
 
 @njit(cache=True)
-def _scan(i, x, r, cid, start, parts, L, ncell, periodic, reach, out, n0, write):
-    """Partners j > i of particle i within r_i + r_j + reach; writes them at out[n0:] if write.
+def _scan(i, x, r, cid, start, parts, L, ncell, periodic, reach, out, n0, cap):
+    """Partners j > i of particle i within r_i + r_j + reach: their count, the first ``cap`` written at
+    out[n0:].
     The 3 x 3 neighbour columns are scanned as contiguous runs of cells along z (cells are numbered z
     fastest): one particle range per column instead of one per cell. No allocation (the scans run in
     parallel)."""
@@ -125,14 +129,14 @@ def _scan(i, x, r, cid, start, parts, L, ncell, periodic, reach, out, n0, write)
                     lo_z = 0
                     if periodic[2]:         # the wrapped cell at the far end
                         n = _scan_range(i, start[base + nz - 1], start[base + nz], xi0, xi1, xi2, ri, x, r, parts,
-                                        L, periodic, reach, out, n0, n, write)
+                                        L, periodic, reach, out, n0, n, cap)
                 if hi_z >= nz:
                     hi_z = nz - 1
                     if periodic[2]:
                         n = _scan_range(i, start[base], start[base + 1], xi0, xi1, xi2, ri, x, r, parts, L,
-                                        periodic, reach, out, n0, n, write)
+                                        periodic, reach, out, n0, n, cap)
             n = _scan_range(i, start[base + lo_z], start[base + hi_z + 1], xi0, xi1, xi2, ri, x, r, parts, L,
-                            periodic, reach, out, n0, n, write)
+                            periodic, reach, out, n0, n, cap)
     return n
 
 
@@ -141,27 +145,35 @@ def pair_list(x, r, alive, lo, L, periodic, reach, ncell):
     """All live pairs (i < j) with centre distance < r_i + r_j + reach, sorted by (i, j)."""
     start, parts, cid = build_cells(x, alive, lo, L, ncell)
     N = x.shape[0]
+    K = PARTNERS
     cnt = np.zeros(N + 1, np.int64)
-    dummy = np.empty((0, 2), np.int64)
+    first = np.empty(N * K, np.int64)           # each particle's first K partners, in its own row
     for i in prange(N):
         if alive[i]:
-            cnt[i + 1] = _scan(i, x, r, cid, start, parts, L, ncell, periodic, reach, dummy, 0, False)
+            cnt[i + 1] = _scan(i, x, r, cid, start, parts, L, ncell, periodic, reach, first, i * K, K)
     for i in range(N):
         cnt[i + 1] += cnt[i]
+    js = np.empty(cnt[N], np.int64)
     out = np.empty((cnt[N], 2), np.int64)
     for i in prange(N):
-        if alive[i]:
-            _scan(i, x, r, cid, start, parts, L, ncell, periodic, reach, out, cnt[i], True)
-    # within each i the partners come cell by cell: sort each slice by j for a canonical order
-    for i in prange(N):         # insertion sort: a particle has a handful of partners
         s, e = cnt[i], cnt[i + 1]
+        if e - s > K:                           # more than the row held: the same scan again, in full
+            _scan(i, x, r, cid, start, parts, L, ncell, periodic, reach, js, s, e - s)
+        else:
+            for u in range(e - s):
+                js[s + u] = first[i * K + u]
+        # the partners come cell by cell: sort the slice by j for a canonical order (insertion sort: a
+        # particle has a handful of partners)
         for u in range(s + 1, e):
-            j = out[u, 1]
+            j = js[u]
             t = u - 1
-            while t >= s and out[t, 1] > j:
-                out[t + 1, 1] = out[t, 1]
+            while t >= s and js[t] > j:
+                js[t + 1] = js[t]
                 t -= 1
-            out[t + 1, 1] = j
+            js[t + 1] = j
+        for u in range(s, e):
+            out[u, 0] = i
+            out[u, 1] = js[u]
     return out
 
 
@@ -180,31 +192,48 @@ def cell_counts(L, periodic, cell_min, n_particles=None):
 
 
 @njit(cache=True, parallel=True)
-def carry_history(old_pairs, old_order, old_hist, new_pairs, N, new_pos, new_hist):
-    """Copy each old pair's history to the same pair in the new list; new pairs start at 0. Pairs are
-    matched by key i N + j: ``old_order[a]`` is the row of the a-th smallest old key, ``new_pairs`` is
-    sorted and its b-th pair goes to row ``new_pos[b]`` of new_hist. Each new pair finds its old row by
-    bisection in the old keys (prange: every new row is written by one iteration only)."""
-    na = old_pairs.shape[0]
+def match_pairs(old_pairs, old_order, new_pairs, N):
+    """For each pair of ``new_pairs`` (sorted by key i N + j) its row in the old list, or -1 for a pair that
+    was not listed. ``old_order[a]`` is the row of the a-th smallest old key. The new pairs go in runs of PB
+    (prange over runs: every entry is written by one iteration only); a run finds its first key by
+    bisection in the old keys and merges from there."""
+    na, nb = old_pairs.shape[0], new_pairs.shape[0]
     okey = np.empty(na, np.int64)
     for a in prange(na):
         o = old_order[a]
         okey[a] = old_pairs[o, 0] * N + old_pairs[o, 1]
-    for b in prange(new_pairs.shape[0]):
-        kb = new_pairs[b, 0] * N + new_pairs[b, 1]
+    src = np.empty(nb, np.int64)
+    for run in prange((nb + PB - 1) // PB):
+        b0, b1 = run * PB, min(nb, (run + 1) * PB)
+        kb = new_pairs[b0, 0] * N + new_pairs[b0, 1]
         lo, hi = 0, na
-        while lo < hi:                  # the first old key >= kb
+        while lo < hi:                  # the first old key >= the run's first key
             mid = (lo + hi) // 2
             if okey[mid] < kb:
                 lo = mid + 1
             else:
                 hi = mid
-        row = new_pos[b]
-        if lo < na and okey[lo] == kb:
-            new_hist[row, :] = old_hist[old_order[lo], :]
+        for b in range(b0, b1):
+            kb = new_pairs[b, 0] * N + new_pairs[b, 1]
+            while lo < na and okey[lo] < kb:
+                lo += 1
+            src[b] = old_order[lo] if lo < na and okey[lo] == kb else -1
+    return src
+
+
+@njit(cache=True, parallel=True)
+def carry_rows(src, old, new):
+    """``new[q] = old[src[q]]``, zero where src[q] < 0 (a pair new to the list): one pair array (history,
+    parameters, law output, normal) carried to the new list's rows. Lost bonded pairs (cannot happen
+    while the reach covers the break distance) are reported by the caller."""
+    for q in prange(src.shape[0]):
+        s = src[q]
+        if s >= 0:
+            for k in range(old.shape[1]):
+                new[q, k] = old[s, k]
         else:
-            new_hist[row, :] = 0.0
-    # lost bonded pairs (cannot happen while the reach covers the break distance) are reported by the caller
+            for k in range(old.shape[1]):
+                new[q, k] = 0.0
 
 
 @njit(cache=True)

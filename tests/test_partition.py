@@ -3,7 +3,8 @@ carried across a rebuild."""
 import numpy as np
 import pytest
 
-from agglo.partition import brute_force_pairs, carry_history, cell_counts, pair_list, particle_pairs
+from agglo.partition import (PARTNERS, brute_force_pairs, carry_rows, cell_counts, match_pairs, pair_list,
+                             particle_pairs)
 
 
 @pytest.mark.parametrize("periodic", [(True, True, True), (False, False, False), (True, False, True)])
@@ -44,14 +45,37 @@ def test_history_survives_rebuild():
     old = np.array([[0, 3], [1, 2], [2, 5], [4, 7]])
     hist = np.arange(8.0).reshape(4, 2)
     new = np.array([[0, 3], [1, 4], [2, 5], [3, 6], [4, 7]])
-    out = np.empty((5, 2))
-    carry_history(old, np.arange(4), hist, new, 8, np.arange(5), out)
+    src = match_pairs(old, np.arange(4), new, 8)
+    assert src.tolist() == [0, -1, 2, -1, 3]
+    out = np.full((5, 2), np.nan)
+    carry_rows(src, hist, out)
     assert out.tolist() == [[0, 1], [0, 0], [4, 5], [0, 0], [6, 7]]
-    # an old list in any order (old_order gives its key order) into new rows placed by new_pos
+    # an old list in any order (old_order gives its key order); rows of the new list in any order
     shuffle = np.array([2, 0, 3, 1])
-    pos = np.array([4, 0, 3, 1, 2])
-    carry_history(old[shuffle], np.argsort(shuffle), hist[shuffle], new, 8, pos, out)
+    src = match_pairs(old[shuffle], np.argsort(shuffle), new, 8)
+    assert src.tolist() == [1, -1, 0, -1, 2]
+    perm = np.array([1, 3, 4, 2, 0])
+    out = np.full((5, 2), np.nan)
+    carry_rows(src[perm], hist[shuffle], out)
     assert out.tolist() == [[0, 0], [0, 0], [6, 7], [4, 5], [0, 1]]
     start, idx, sgn, own = particle_pairs(new, 8)
     assert list(idx[start[4]:start[5]]) == [1, 4] and list(sgn[start[4]:start[5]]) == [-1, 1]
     assert all((own[start[i]:start[i + 1]] == i).all() for i in range(8))
+
+
+def test_particles_with_more_partners_than_the_first_scan_keeps():
+    """A cluster in which particles have up to 3 PARTNERS partners j > i: those are scanned a second time,
+    and the list is still the brute-force one, in (i, j) order."""
+    rng = np.random.default_rng(5)
+    n = 3 * PARTNERS + 6
+    x = np.concatenate([rng.uniform(0, 4e-6, (n, 3)), rng.uniform(0, 40e-6, (200, 3))])
+    r = np.full(len(x), 0.2e-6)
+    L, lo, per = np.full(3, 40e-6), np.zeros(3), np.array([True, False, True])
+    reach = 6e-6
+    alive = np.ones(len(x), bool)
+    nc = cell_counts(L, per, 2 * r.max() + reach)
+    got = pair_list(x, r, alive, lo, L, per, reach, nc)
+    exp = brute_force_pairs(x, r, alive, L, per, reach)
+    counts = np.bincount(exp[:, 0], minlength=len(x))
+    assert counts.max() > PARTNERS and (counts > PARTNERS).sum() > 5
+    assert got.tolist() == sorted(map(list, exp.tolist()))
