@@ -147,7 +147,7 @@ def pair_list(x, r, alive, lo, L, periodic, reach, ncell):
     N = x.shape[0]
     K = PARTNERS
     cnt = np.zeros(N + 1, np.int64)
-    first = np.empty(N * K, np.int64)           # each particle's first K partners, in its own row
+    first = np.empty(N * K, np.int32)           # each particle's first K partners, in its own row
     for i in prange(N):
         if alive[i]:
             cnt[i + 1] = _scan(i, x, r, cid, start, parts, L, ncell, periodic, reach, first, i * K, K)
