@@ -70,7 +70,7 @@ def renumber(s, ncell):
 def permute(s, perm):
     """Move the particle of slot perm[k] to slot k (k < len(perm) = s.count), in place, with its pairs: each
     listed pair is renamed and, if its ends change order, turned round, in its own row (the list need not be
-    sorted: the next build carries the history by key, agglo.partition.carry_history); its per-particle
+    sorted: the next build carries the history by key, agglo.partition.match_pairs); its per-particle
     index (CSR) is rebuilt."""
     n = len(perm)
     for a in particle_arrays(s).values():

@@ -4,8 +4,9 @@
 
 Advances DENSE20K ``--steps`` steps, warms with 3 builds, times ``--builds`` builds (wall, median of 3 sets),
 then profiles as many with cProfile and prints each function's own time per build (the kernels are single
-entries: ``pair_list`` the cell search, ``carry_history`` the four history carries, ``numpy.zeros`` the fresh
-pair arrays, ``rebuild`` itself the numpy permutations it does inline, ``cell_order`` the renumbering's sort).
+entries: ``pair_list`` the cell search, ``match_pairs`` the key match of the new pairs to the old rows,
+``carry_rows`` the four carried pair arrays, ``numpy.zeros`` the fresh pair arrays, ``rebuild`` itself the
+numpy permutations it does inline, ``cell_order`` the renumbering's sort).
 The profiler adds a little to the Python-level parts; the wall figure above it is without it.
 """
 import argparse
