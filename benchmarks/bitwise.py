@@ -27,18 +27,14 @@ def dump(out, S=2000, D=40000, K=4000):
     from agglo.run import Runner
     HERE = os.path.join(os.path.dirname(os.path.abspath(agglo.__file__)), "..", "benchmarks")
     sys.path.insert(0, HERE)
-    sys.path.insert(0, os.path.join(HERE, "data"))
-    from coag import build
-    from gen_scene import scene_file
+    from coag import built_after
     res = {}
-    s = build(dict(np.load(scene_file("coag2k"))))
-    s.run(S)
+    s = built_after("coag2k", S)
     E = s.energy()
     res.update(coag_x=s.x, coag_v=s.v, coag_w=s.w, coag_totals=s.totals, coag_work=s.work,
                coag_ph=s.ph, coag_pairs=s.pairs,
                coag_energy=np.array([E["kinetic"], E["elastic"], E["closure_error_J"]] + list(E["dissipated"].values())))
-    s = build(dict(np.load(scene_file("dense20k"))))
-    s.run(K)
+    s = built_after("dense20k", K)
     o = s.live_by_id()
     res.update(dense_x=s.x[o], dense_v=s.v[o], dense_w=s.w[o], dense_F=s.F[o], dense_T=s.T[o],
                dense_totals=s.totals, dense_work=s.work, dense_contacts=np.array(s.contacts()))

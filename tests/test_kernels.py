@@ -237,3 +237,46 @@ def test_a_loaded_module_copy_is_keyed_by_every_source_it_compiles_in(tmp_path):
     assert K is load_module("criteria.collisions_kernel") and K is not orig and K.NCOUNT == orig.NCOUNT
     assert pathlib.Path(K.__file__).parent == cache_dir() and kernel_key(
         pathlib.Path(orig.__file__).read_text(), package="criteria") in pathlib.Path(K.__file__).name
+
+
+STORE_THROUGH_FIELD = r"\b[A-Z]\w*\.[A-Za-z_]\w*\[[^\]\n]*\]\s*[-+*/]?=(?!=)"
+
+
+def test_parallel_kernels_store_only_through_locals():
+    """Inside a prange body numba 0.68.1 lost stores made through a namedtuple's field (a loop zeroing
+    ``p.a[i, k]`` over a (1000, 3) array of ones left it all ones) while the same store through a local taken
+    first (``a = p.a``) landed, as checked here. So the parallel kernels take every container field into a
+    local first, and their sources (the many-body template, the neighbour search, the tracker) must hold no
+    store of the first form; the pattern is checked to find planted ones and to pass reads."""
+    import importlib.resources
+    import inspect
+    import re
+    from collections import namedtuple
+
+    import numpy as np
+    from numba import njit, prange
+
+    import agglo.partition
+    import coupling.track
+
+    Box = namedtuple("Box", "a")
+
+    @njit(parallel=True)
+    def zero_through_local(p):
+        a = p.a
+        for i in prange(a.shape[0]):
+            for k in range(3):
+                a[i, k] = 0.0
+
+    box = Box(np.ones((1000, 3)))
+    zero_through_local(box)
+    assert not box.a.any()
+    sources = {"templates/many.py": (importlib.resources.files("agglo") / "templates" / "many.py").read_text(),
+               "partition.py": inspect.getsource(agglo.partition), "track.py": inspect.getsource(coupling.track)}
+    for name, src in sources.items():
+        code = [line.split("#")[0] for line in src.splitlines()]
+        hits = [line for line in code if re.search(STORE_THROUGH_FIELD, line)]
+        assert not hits, (name, hits)
+    assert re.search(STORE_THROUGH_FIELD, "                P.F[i, k] += f[k]")
+    assert re.search(STORE_THROUGH_FIELD, "    C.bond[q] = True")
+    assert not re.search(STORE_THROUGH_FIELD, "    x, F = P.x, P.F") and not re.search(STORE_THROUGH_FIELD, "if P.a[i] == 0:")

@@ -7,7 +7,8 @@ piece that is off is a False constant, so numba removes its code: it costs nothi
 
 State: the named containers of agglo/state.py, as arguments ``P`` (Particles), ``C`` (Pairs), ``W``
 (Walls), ``T`` (Tallies: in advance only; elsewhere ``T`` is the torque array P.T), ``E`` (Field). The kernels take
-their fields into locals first, so the loops read plain arrays. Energy: ``work`` (NMECH + 1) accumulates
+their fields into locals first, so the loops read and write plain arrays (numba lost stores made
+inside a prange through a field of a container: tests/test_kernels.py). Energy: ``work`` (NMECH + 1) accumulates
 the kick-drift-kick work of every mechanism and of the body forces (W_BODY); a contact's ``rel`` row the
 JKR hysteresis and the energy left in its springs at a break.
 """
