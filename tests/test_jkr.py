@@ -55,6 +55,42 @@ def test_contact_radius_warm_start_and_beyond_break(ref_pair):
     assert a / lm["a0"] == pytest.approx(REF_TABLE["x_break"], rel=1e-5)
 
 
+def root_decimal(delta, R, c):
+    """The largest root a of delta = a^2/R - c sqrt(a) by bisection in s = sqrt(a) with 50-digit decimals
+    (independent of the Newton solve and of float rounding)."""
+    from decimal import Decimal, getcontext
+    getcontext().prec = 50
+    D, Rd, cd = Decimal(delta), Decimal(R), Decimal(c)
+    f = lambda s: s ** 4 / Rd - cd * s - D
+    lo = (cd * Rd / 4) ** (Decimal(1) / 3)             # s_b: f increases right of it
+    hi = lo + 1
+    while f(hi) < 0:
+        hi *= 2
+    for _ in range(200):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if f(mid) < 0 else (lo, mid)
+    return float(((lo + hi) / 2) ** 2)
+
+
+@pytest.mark.parametrize("rel_guess", [0.0, -1e-2, -1e-6, -1e-9, 1e-12, 1e-6, 1e-2, 0.5])
+def test_contact_radius_to_round_off_from_any_warm_start(ref_pair, rel_guess):
+    """The root to round-off (against 50-digit bisection), for a start from the stored a of a previous step
+    (just below or above the new root) and a cold one (0), across the bonded branch up to near the turning
+    point. A looser stop fails it (tried: stopping once Newton's error bound is below 1e-9 s fails
+    at -0.9999 and -0.999 delta_C)."""
+    pp, lm = ref_pair
+    for d in (-0.9999, -0.999, -0.99, -0.9, -0.4807, -0.1, 0.0, 0.3, 1.0, 10.0, 1e3):
+        delta = d * lm["delta_C"]
+        exact = root_decimal(delta, pp.R, lm["c"])
+        guess = exact * (1.0 + rel_guess) if rel_guess else 0.0
+        a = contact_radius(delta, pp.R, lm["c"], lm["s_b"], guess)
+        # round-off of the quartic's terms moves its root by (their size)/(s f'): near the turning point,
+        # where f' -> 0, the root itself is that ill-conditioned, whatever the solve
+        sq, cR = math.sqrt(exact), lm["c"] * pp.R
+        cond = (sq ** 4 + cR * sq + pp.R * abs(delta)) / (sq * (4.0 * sq ** 3 - cR))
+        assert abs(a / exact - 1.0) <= 8 * 2.2e-16 * max(cond, 1.0), (d, rel_guess, a / exact - 1.0, cond)
+
+
 def test_landmarks(ref_pair):
     pp, lm = ref_pair
     FC, a0, dC = jkr_scales(pp.R, pp.E_eff, pp.gamma)

@@ -112,3 +112,18 @@ def test_speed_table_rows_carry_medians_and_ratios():
     out = st.render([row], dict(machine="m", repeat=3, date="d", minutes=1.0)).splitlines()
     assert out[-1] == ("| X (LAMMPS 29 Sep 2021) | 10 | 0.0478 | 0.0510 | 0.98 | 0.0261 | 0.0269 (2 ranks) | 0.98 "
                        "| 3904 / - |")
+
+
+def test_pinned_ab_refuses_what_it_cannot_run(tmp_path):
+    """benchmarks/pinned_ab.py: a root that is not a checkout, or a count below 1, gets one line naming it
+    and exit status 2, before any run starts (nothing on stdout)."""
+    import os
+    import subprocess
+    import sys
+    script = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "pinned_ab.py")
+    checkout = os.path.join(os.path.dirname(__file__), "..")
+    for args, says in (([str(tmp_path), checkout], "holds no benchmarks/coag.py"),
+                       ([checkout, checkout, "--rounds", "0"], "--rounds and --steps must be at least 1")):
+        p = subprocess.run([sys.executable, script, *args], capture_output=True, text=True, timeout=60)
+        assert p.returncode == 2 and p.stdout == ""
+        assert len(p.stderr.strip().splitlines()) == 1 and says in p.stderr, p.stderr
