@@ -90,11 +90,11 @@ for _ in range(rounds):
         t = time.perf_counter()
         f(*args, outs[k], SWEEPS)
         times[k].append((time.perf_counter() - t) / SWEEPS / len(bq) * 1e9)
-a_prev, a_new = outs["engine"], outs["bound stop"]
+a_engine, a_variant = outs["engine"], outs["bound stop"]
 print(f"DENSE20K after {steps} steps: {len(bq)} bonded pairs at the next step's overlap, warm-started from the "
-      f"stored contact radius; relative change of a median {np.median(abs(a_prev / args[4] - 1)):.1e}")
+      f"stored contact radius; relative change of a median {np.median(abs(a_engine / args[4] - 1)):.1e}")
 for k, v in times.items():
     print(f"  {k:13s} {np.median(v):6.1f} ns per solve (rounds: {' '.join(f'{x:.1f}' for x in v)})")
 print(f"  bound stop / engine {np.median(times['bound stop']) / np.median(times['engine']):.3f}")
-print(f"  largest relative difference of the two results {np.max(abs(a_new / a_prev - 1)):.2e}; "
-      f"equal bit for bit in {np.mean(a_new == a_prev) * 100:.1f} %")
+print(f"  largest relative difference of the two results {np.max(abs(a_variant / a_engine - 1)):.2e}; "
+      f"equal bit for bit in {np.mean(a_variant == a_engine) * 100:.1f} %")
