@@ -40,11 +40,20 @@ def start(root, core, scene, steps):
                             stderr=subprocess.PIPE, text=True, preexec_fn=lambda: os.sched_setaffinity(0, {core}))
 
 
-def result(proc, root):
-    out, err = proc.communicate()
-    if proc.returncode != 0:
-        sys.exit(f"pinned_ab: {root}: coag.py exited {proc.returncode}: {err.strip().splitlines()[-1:]}")
-    return json.loads(out)["agglo"]
+def results(procs, roots):
+    """Both runs' figures, in order; when one has failed, the other is stopped and the failure said in one
+    line."""
+    outs = []
+    for p, root in zip(procs, roots):
+        out, err = p.communicate()
+        if p.returncode != 0:
+            for q in procs:
+                if q.poll() is None:
+                    q.kill()
+            last = err.strip().splitlines()[-1] if err.strip() else "no message"
+            sys.exit(f"pinned_ab: {root}: coag.py exited {p.returncode}: {last}")
+        outs.append(json.loads(out)["agglo"])
+    return outs
 
 
 def main():
@@ -71,8 +80,8 @@ def main():
     print(f"{a.scene}, {a.steps} steps, 1 thread each; A = {a.root_a}, B = {a.root_b}")
     for k in range(a.rounds):
         for ca, cb in ((c0, c1), (c1, c0)):
-            pa, pb = start(a.root_a, ca, a.scene, a.steps), start(a.root_b, cb, a.scene, a.steps)
-            ra, rb = result(pa, a.root_a), result(pb, a.root_b)
+            procs = [start(a.root_a, ca, a.scene, a.steps), start(a.root_b, cb, a.scene, a.steps)]
+            ra, rb = results(procs, (a.root_a, a.root_b))
             ratios.append(rb["us_per_particle_step"] / ra["us_per_particle_step"])
             print(f"  round {k + 1}: A on core {ca} {ra['us_per_particle_step']:.5f} us/particle-step "
                   f"({ra['contacts_end']} contacts, closure {ra['closure_error']:.3e}), B on core {cb} "

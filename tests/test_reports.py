@@ -127,3 +127,22 @@ def test_pinned_ab_refuses_what_it_cannot_run(tmp_path):
         p = subprocess.run([sys.executable, script, *args], capture_output=True, text=True, timeout=60)
         assert p.returncode == 2 and p.stdout == ""
         assert len(p.stderr.strip().splitlines()) == 1 and says in p.stderr, p.stderr
+
+
+def test_pinned_ab_says_which_run_failed(tmp_path):
+    """When one checkout's coag.py fails, pinned_ab.py stops the other and says which one failed, and how, in
+    one line (exit status 1)."""
+    import os
+    import subprocess
+    import sys
+    import pytest
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("pinned_ab.py needs two cores")
+    script = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "pinned_ab.py")
+    bad, slow = tmp_path / "bad", tmp_path / "slow"
+    for root, body in ((bad, "import sys; sys.exit('broken on purpose')"), (slow, "import time; time.sleep(60)")):
+        (root / "benchmarks").mkdir(parents=True)
+        (root / "benchmarks" / "coag.py").write_text(body + "\n")
+    p = subprocess.run([sys.executable, script, str(bad), str(slow)], capture_output=True, text=True, timeout=30)
+    assert p.returncode == 1
+    assert p.stderr.strip() == f"pinned_ab: {bad}: coag.py exited 1: broken on purpose", p.stderr
