@@ -58,18 +58,19 @@ def test_contact_radius_warm_start_and_beyond_break(ref_pair):
 def root_decimal(delta, R, c):
     """The largest root a of delta = a^2/R - c sqrt(a) by bisection in s = sqrt(a) with 50-digit decimals
     (independent of the Newton solve and of float rounding)."""
-    from decimal import Decimal, getcontext
-    getcontext().prec = 50
-    D, Rd, cd = Decimal(delta), Decimal(R), Decimal(c)
-    f = lambda s: s ** 4 / Rd - cd * s - D
-    lo = (cd * Rd / 4) ** (Decimal(1) / 3)             # s_b: f increases right of it
-    hi = lo + 1
-    while f(hi) < 0:
-        hi *= 2
-    for _ in range(200):
-        mid = (lo + hi) / 2
-        lo, hi = (mid, hi) if f(mid) < 0 else (lo, mid)
-    return float(((lo + hi) / 2) ** 2)
+    from decimal import Decimal, localcontext
+    with localcontext() as ctx:                        # 50 digits here only, not for the rest of the process
+        ctx.prec = 50
+        D, Rd, cd = Decimal(delta), Decimal(R), Decimal(c)
+        f = lambda s: s ** 4 / Rd - cd * s - D
+        lo = (cd * Rd / 4) ** (Decimal(1) / 3)         # s_b: f increases right of it
+        hi = lo + 1
+        while f(hi) < 0:
+            hi *= 2
+        for _ in range(200):
+            mid = (lo + hi) / 2
+            lo, hi = (mid, hi) if f(mid) < 0 else (lo, mid)
+        return float(((lo + hi) / 2) ** 2)
 
 
 @pytest.mark.parametrize("rel_guess", [0.0, -1e-2, -1e-6, -1e-9, 1e-12, 1e-6, 1e-2, 0.5])
