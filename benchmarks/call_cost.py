@@ -23,7 +23,7 @@ from numba.extending import register_jitable
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from coag import built_after  # noqa: E402
+from coag import bonded_geometry, built_after  # noqa: E402
 import agglo.contact.damping as D  # noqa: E402
 import agglo.contact.jkr as J  # noqa: E402
 import agglo.contact.sliding as S  # noqa: E402
@@ -35,12 +35,8 @@ steps = int(sys.argv[1]) if len(sys.argv) > 1 else 20000
 rounds = int(sys.argv[2]) if len(sys.argv) > 2 else 5
 s = built_after("dense20k", steps)
 P, C = s.particles, s.pair_list
-bq = np.flatnonzero(C.bond)
+bq, n, delta = bonded_geometry(s)
 i, j = C.ij[bq, 0], C.ij[bq, 1]
-d = P.x[j] - P.x[i]
-d -= s.Lb * np.round(d / s.Lb)                  # minimum image (periodic cube)
-dist = np.sqrt((d ** 2).sum(1))
-n, delta = d / dist[:, None], P.r[i] + P.r[j] - dist
 vs, wr = P.v[j] - P.v[i], P.w[j] - P.w[i]
 
 

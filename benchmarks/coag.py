@@ -57,6 +57,44 @@ def build(d, reps=1, sel=None, renumber=True):
     return s
 
 
+def counts(script, argv, spec):
+    """The positional whole-number arguments of an in-process benchmark (``script [S] [R] [K]``): ``spec`` is
+    ((name, default, least), ...) in order. A missing one takes its default; one that is not a whole
+    number, is below its least value, or is one too many gets one line naming it and the allowed range on
+    stderr and exit status 2, before anything runs."""
+    if len(argv) > len(spec):
+        print(f"{script}: {len(argv)} arguments, at most {len(spec)} ({' '.join(n for n, _, _ in spec)})",
+              file=sys.stderr)
+        sys.exit(2)
+    out = []
+    for k, (name, default, least) in enumerate(spec):
+        if k >= len(argv):
+            out.append(default)
+            continue
+        try:
+            v = int(argv[k])
+        except ValueError:
+            v = None
+        if v is None or v < least:
+            print(f"{script}: {name} = {argv[k]!r}: give a whole number of at least {least}", file=sys.stderr)
+            sys.exit(2)
+        out.append(v)
+    return out
+
+
+def bonded_geometry(s, x=None):
+    """The bonded pairs of system ``s`` (their rows), their unit normals i -> j and overlaps, at the
+    positions ``x`` (default the particles'), with the minimum image of the periodic cube."""
+    P, C = s.particles, s.pair_list
+    x = P.x if x is None else x
+    bq = np.flatnonzero(C.bond)
+    i, j = C.ij[bq, 0], C.ij[bq, 1]
+    d = x[j] - x[i]
+    d -= s.Lb * np.round(d / s.Lb)
+    dist = np.sqrt((d ** 2).sum(1))
+    return bq, d / dist[:, None], P.r[i] + P.r[j] - dist
+
+
 def built_after(scene, steps, **options):
     """The system of published scene ``scene`` (:func:`build` with ``options``) advanced ``steps`` steps: the
     late state that the in-process benchmarks time (call_cost, contact_cost, pair_pass_cost, bitwise)."""

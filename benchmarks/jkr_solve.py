@@ -20,7 +20,7 @@ from numba import njit
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from coag import built_after  # noqa: E402
+from coag import bonded_geometry, built_after  # noqa: E402
 from agglo.contact import layout as L  # noqa: E402
 from agglo.contact.jkr import contact_radius  # noqa: E402
 from agglo.jit import hot  # noqa: E402
@@ -72,12 +72,7 @@ def sweeps(solve):
 
 s = built_after("dense20k", steps)
 P, C = s.particles, s.pair_list
-bq = np.flatnonzero(C.bond)
-i, j = C.ij[bq, 0], C.ij[bq, 1]
-x = P.x + P.v * s.dt
-d = x[j] - x[i]
-d -= s.Lb * np.round(d / s.Lb)                  # minimum image (periodic cube)
-delta = P.r[i] + P.r[j] - np.sqrt((d ** 2).sum(1))
+bq, _, delta = bonded_geometry(s, P.x + P.v * s.dt)
 p = C.p[bq]
 args = (delta, p[:, L.P_R].copy(), p[:, L.P_C].copy(), p[:, L.P_SB].copy(), C.h[bq, L.H_A].copy())
 runs = {"engine": sweeps(contact_radius), "bound stop": sweeps(bound_stop_solve)}

@@ -1,6 +1,8 @@
 """What the many-body pair pass costs at DENSE20K's late state, in parts, on one thread:
 
-    python benchmarks/pair_pass_cost.py [S] [R]        # defaults 20000 steps first, 5 rounds
+    python benchmarks/pair_pass_cost.py [S] [R] [K]    # defaults 20000 steps first, 5 rounds, K = 1
+
+(K: the scene tiled K^3 times, as ``coag.py --scale`` does for the cost-growth figure.)
 
 1. ``pair_pass`` as ``advance`` calls it inside a step (``power`` 2: the stored forces' power first), and
    without that power (``power`` 0), each 50 calls with the pair rows restored before each set (the
@@ -18,12 +20,10 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from coag import built_after  # noqa: E402
+from coag import built_after, counts  # noqa: E402
 import numba  # noqa: E402
 from agglo.partition import min_image  # noqa: E402
 
-steps = int(sys.argv[1]) if len(sys.argv) > 1 else 20000
-rounds = int(sys.argv[2]) if len(sys.argv) > 2 else 5
 CALLS = 50
 
 
@@ -44,8 +44,9 @@ def apart_tests(pairs, bond, x, r, Lb, periodic):
 
 
 def main():
+    steps, rounds, reps = counts("pair_pass_cost", sys.argv[1:], (("S", 20000, 0), ("R", 5, 1), ("K", 1, 1)))
     numba.set_num_threads(1)
-    s = built_after("dense20k", steps)
+    s = built_after("dense20k", steps, reps=reps)
     k, C, P = s.kernel, s.pair_list, s.particles
     saved = {f: getattr(C, f).copy() for f in C._fields}
     h = 0.5 * s.dt
@@ -65,7 +66,8 @@ def main():
         res["apart_tests"].append((time.perf_counter() - t) / CALLS * 1e6)
     nb, nq = int(saved["bond"].sum()), len(C.ij)
     m = {name: float(np.median(v)) for name, v in res.items()}
-    print(f"DENSE20K after {steps} steps: {nq} listed pairs, {nb} contacts; 1 thread, medians of {rounds} rounds")
+    print(f"DENSE20K ({s.N} particles) after {steps} steps: {nq} listed pairs, {nb} contacts; 1 thread, "
+          f"medians of {rounds} rounds")
     print(f"  pair pass with the stored forces' power  {m['with_power']:8.1f} us")
     print(f"  pair pass without it                     {m['without_power']:8.1f} us"
           f"  (power: {(m['with_power'] - m['without_power']) * 1e3 / nb:.0f} ns per contact)")

@@ -1,13 +1,14 @@
 """Where a many-body step's time goes: the pair pass, the particle pass and the list rebuilds, timed apart.
 
     python benchmarks/profile_passes.py --scene dense20k --steps 2000 --threads 1 [--laws all|normal]
-        [--cell-order] [--renumber on|off] [--after S] [--json]
+        [--cell-order] [--renumber on|off] [--after S] [--reps K] [--json]
 
 The scene and model are those of benchmarks/coag.py. The steps are driven from Python, one kernel call per
 pass (the same calls, in the same order, as the engine's ``advance``; the Python loop adds a few us per
 step, printed as ``overhead``), so each pass is timed on its own with ``time.perf_counter``; the list
 rebuilds are timed around ``System.rebuild``. ``--laws normal`` switches sliding and twisting off (JKR and
-damping only) to show what the tangential laws cost. Prints us per particle-step of each part, the
+damping only) to show what the tangential laws cost. ``--reps K`` runs the scene tiled K^3 times (as
+``coag.py --scale`` does for the cost-growth figure). Prints us per particle-step of each part, the
 number of listed pairs and of bonded pairs at the end.
 """
 import argparse
@@ -81,8 +82,14 @@ def main():
     ap.add_argument("--renumber", choices=("on", "off"), default="on", help="renumber in cell order at list builds")
     ap.add_argument("--bonded-first", choices=("on", "off"), default="on",
                     help="list the bonded pairs first at each build (System.bonded_first)")
+    ap.add_argument("--reps", type=int, default=1, help="tile the scene reps^3 times (coag.py --scale)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
+    for name, v, least in (("--steps", a.steps, 1), ("--threads", a.threads, 1), ("--after", a.after, 0),
+                           ("--reps", a.reps, 1)):
+        if v < least:
+            print(f"profile_passes: {name} {v}: must be at least {least}", file=sys.stderr)
+            sys.exit(2)
     import numba
     import agglo.engine
     agglo.engine.SERIAL_BELOW = 0
@@ -92,7 +99,7 @@ def main():
         d = cell_ordered(d)
     sel = dict(sliding="none", twisting="none") if a.laws == "normal" else {}
     build(d, sel=sel).run(5)                     # compile / load the kernels
-    s = build(d, sel=sel, renumber=a.renumber == "on")
+    s = build(d, a.reps, sel=sel, renumber=a.renumber == "on")
     s.bonded_first = a.bonded_first == "on"
     s.run(1 + a.after)
     t = drive(s, a.steps)

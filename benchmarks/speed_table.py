@@ -8,10 +8,10 @@ threads (each invocation times agglo, then LAMMPS on 1 .. T ranks with the ``lmp
 ``deposit.py --json --steps 2000 --threads 2`` (agglo on 1 and 2 threads, then LAMMPS, the ``lmp`` beside
 this Python first, on 1 and 2 ranks). Every figure in the table is the median over the R rounds; each
 ratio is the median of the R ratios taken within one invocation (the VM's speed drifts between
-invocations, both codes alike). Prints the table in Markdown; ``--write FILE`` also puts it between the
-``<!-- speed-table -->`` and ``<!-- /speed-table -->`` lines of FILE (nothing else of FILE changes, and
-FILE is left as it was if the markers are missing). ``--quick`` runs 200 steps of each scene, once
-(a check of the plumbing, not figures).
+invocations, both codes alike); the R ratios of every row follow the table. Prints the table in Markdown;
+``--write FILE`` also puts it between the ``<!-- speed-table -->`` and ``<!-- /speed-table -->`` lines of
+FILE (nothing else of FILE changes, and FILE is left as it was if the markers are missing). ``--quick``
+runs 200 steps of each scene, once (a check of the plumbing, not figures).
 """
 import argparse
 import json
@@ -76,8 +76,14 @@ def fmt(x, spec=".4f"):
     return "-" if x is None else format(x, spec)
 
 
+def each(rounds, key):
+    """The figures of ``key`` in every round (None where a round has none)."""
+    return [r.get(key) for r in rounds]
+
+
 def render(rows, meta):
-    """The Markdown table (and its caption) from the rows: each a dict of medians (see main)."""
+    """The Markdown table (and its caption) from the rows: each a dict of medians (see main), and under it
+    the ratios of every round, from which each ratio's median was taken (their spread is the table's error)."""
     head = ("| scene | steps | agglo 1 thread | LAMMPS 1 rank | agglo/LAMMPS | agglo 2 threads | "
             "LAMMPS best on 2 cores | agglo/LAMMPS best | contacts at end (agglo / LAMMPS) |")
     lines = [f"Microseconds per particle-step on this machine ({meta['machine']}), medians of {meta['repeat']} "
@@ -92,6 +98,9 @@ def render(rows, meta):
                      f"{fmt(r['lammps1'])} | {fmt(r['ratio1'], '.2f')} | {fmt(r['agglo2'])} | {best} | "
                      f"{fmt(r['ratio_best'], '.2f')} | {fmt(r['agglo_contacts'], '.0f')} / "
                      f"{fmt(r['lammps_contacts'], '.0f')} |")
+    spread = "; ".join(f"{r['label'].split(',')[0]} {', '.join(fmt(x, '.2f') for x in r.get('rounds1', []))} | "
+                       f"{', '.join(fmt(x, '.2f') for x in r.get('rounds_best', []))}" for r in rows)
+    lines += ["", f"The ratios of each round (agglo/LAMMPS on 1 | agglo/LAMMPS best on 2): {spread}."]
     return "\n".join(lines)
 
 
@@ -151,14 +160,15 @@ def main():
                          agglo2=median(two, "agglo"), best=median(two, "best"),
                          best_ranks=statistics.mode([r["best_ranks"] for r in two]) if median(two, "best") else None,
                          ratio_best=median(two, "ratio_best"), agglo_contacts=median(one, "agglo_contacts"),
-                         lammps_contacts=median(one, "lammps_contacts")))
+                         lammps_contacts=median(one, "lammps_contacts"), rounds1=each(one, "ratio"),
+                         rounds_best=each(two, "ratio_best")))
     rows.append(dict(label="DEPOSIT5K, a loaded fibre (deposit.py)", version=deposit[-1]["version"],
                      steps=200 if a.quick else DEPOSIT_STEPS,
                      agglo1=median(deposit, "agglo1"), lammps1=median(deposit, "lammps1"),
                      ratio1=median(deposit, "ratio1"), agglo2=median(deposit, "agglo2"), best=median(deposit, "best"),
                      best_ranks=statistics.mode([r.get("best_ranks") for r in deposit]),
                      ratio_best=median(deposit, "ratio_best"), agglo_contacts=median(deposit, "contacts"),
-                     lammps_contacts=None))
+                     lammps_contacts=None, rounds1=each(deposit, "ratio1"), rounds_best=each(deposit, "ratio_best")))
     meta = dict(machine=f"{os.cpu_count()} cores, {cpu_model()}", repeat=repeat,
                 date=time.strftime("%Y-%m-%d"), minutes=(time.time() - t0) / 60, quick=a.quick)
     table = render(rows, meta)

@@ -109,9 +109,12 @@ def test_speed_table_rows_carry_medians_and_ratios():
     row = dict(label="X", version="29 Sep 2021", steps=10, agglo1=0.0478, lammps1=0.0510, ratio1=0.985,
                agglo2=0.0261, best=0.0269, best_ranks=2, ratio_best=0.984, agglo_contacts=3904.0,
                lammps_contacts=None)
-    out = st.render([row], dict(machine="m", repeat=3, date="d", minutes=1.0)).splitlines()
-    assert out[-1] == ("| X (LAMMPS 29 Sep 2021) | 10 | 0.0478 | 0.0510 | 0.98 | 0.0261 | 0.0269 (2 ranks) | 0.98 "
+    out = st.render([dict(row, rounds1=[0.993, 0.985, None], rounds_best=[1.02, 0.984, 0.919])],
+                    dict(machine="m", repeat=3, date="d", minutes=1.0)).splitlines()
+    assert out[-3] == ("| X (LAMMPS 29 Sep 2021) | 10 | 0.0478 | 0.0510 | 0.98 | 0.0261 | 0.0269 (2 ranks) | 0.98 "
                        "| 3904 / - |")
+    assert out[-1] == ("The ratios of each round (agglo/LAMMPS on 1 | agglo/LAMMPS best on 2): "
+                       "X 0.99, 0.98, - | 1.02, 0.98, 0.92.")
 
 
 def test_pinned_ab_refuses_what_it_cannot_run(tmp_path):
@@ -127,6 +130,30 @@ def test_pinned_ab_refuses_what_it_cannot_run(tmp_path):
         p = subprocess.run([sys.executable, script, *args], capture_output=True, text=True, timeout=60)
         assert p.returncode == 2 and p.stdout == ""
         assert len(p.stderr.strip().splitlines()) == 1 and says in p.stderr, p.stderr
+
+
+def test_in_process_benchmarks_refuse_bad_counts():
+    """benchmarks/particle_floor.py, pair_pass_cost.py (``[S] [R] [K]``) and batched_law.py (``[S] [R]``): a
+    count that is not a whole number, one below its least value, or one argument too many gets one line
+    naming it and the allowed range, exit status 2, and nothing on stdout, before the scene is built; so does
+    profile_passes.py's --reps below 1."""
+    import os
+    import subprocess
+    import sys
+    common = ((["2.5"], "S = '2.5': give a whole number of at least 0"),
+              (["10", "0"], "R = '0': give a whole number of at least 1"))
+    with_k = ((["10", "1", "-1"], "K = '-1': give a whole number of at least 1"),
+              (["1", "1", "1", "1"], "4 arguments, at most 3 (S R K)"))
+    for name, cases in (("particle_floor.py", common + with_k), ("pair_pass_cost.py", common + with_k),
+                        ("batched_law.py", common + ((["1", "1", "1"], "3 arguments, at most 2 (S R)"),))):
+        script = os.path.join(os.path.dirname(__file__), "..", "benchmarks", name)
+        for args, says in cases:
+            p = subprocess.run([sys.executable, script, *args], capture_output=True, text=True, timeout=120)
+            assert p.returncode == 2 and p.stdout == "", (name, args, p.returncode, p.stdout)
+            assert len(p.stderr.strip().splitlines()) == 1 and says in p.stderr, (name, args, p.stderr)
+    script = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "profile_passes.py")
+    p = subprocess.run([sys.executable, script, "--reps", "0"], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and p.stdout == "" and p.stderr.strip() == "profile_passes: --reps 0: must be at least 1"
 
 
 def test_pinned_ab_says_which_run_failed(tmp_path):
