@@ -22,8 +22,8 @@ after S steps (default 20000), one by one as the engine runs it, against the sam
 
 Prints ns per contact for each (medians of R rounds of 20 sweeps), how many contacts' outputs are equal bit
 for bit between 1 and 2 and between the two forms of 4, and how many packed double square roots or
-divisions the machine code of each lanes loop holds (none: the compiler did not vectorise it). A design
-trial, not the engine: see benchmarks/PROFILE.md.
+divisions the machine code of each lanes loop holds. A design trial, not the engine: see
+benchmarks/PROFILE.md.
 """
 import math
 import os
@@ -46,6 +46,12 @@ from agglo.jit import inlined, load_numba  # noqa: E402
 SWEEPS = 20
 normal = inlined(normal_jkr)
 load_numba()
+# LLVM's loop vectoriser gives up on a loop that needs more than a few run-time tests that its arrays do not
+# overlap ("too many memory checks needed"): the whole law reads and writes some fifty rows. Its limits,
+# raised here for this process before anything is compiled; the normal slot alone vectorises without.
+import llvmlite.binding as llvm  # noqa: E402
+for opt in ("-runtime-memory-check-threshold=4096", "-vectorize-memory-check-threshold=4096"):
+    llvm.set_option("", opt)
 
 
 @njit(error_model="numpy")
