@@ -144,7 +144,7 @@ def lanes_of(C, bq, n, delta, vn, vs, wr):
     return np.ascontiguousarray(np.array(cols))
 
 
-@register_jitable(inline="always")
+@register_jitable
 def newton_step(s, active, R, c, sb, d):
     """One step of agglo.contact.jkr.contact_radius's Newton loop on a lane that is ``active`` (a mask)."""
     f = s ** 4 / R - c * s - d

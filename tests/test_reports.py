@@ -156,6 +156,25 @@ def test_in_process_benchmarks_refuse_bad_counts():
     assert p.returncode == 2 and p.stdout == "" and p.stderr.strip() == "profile_passes: --reps 0: must be at least 1"
 
 
+def test_batched_law_equals_the_kernel_law_bit_for_bit():
+    """benchmarks/batched_law.py's lanes (the JKR slot, and the whole law of the benchmark scenes with the
+    springs' slip branches as selects) give the same outputs and history as the engine's laws, bit for bit,
+    in every bonded pair of DENSE20K after 200 steps: the figures it prints are of the same arithmetic."""
+    import os
+    import re
+    import subprocess
+    import sys
+    script = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "batched_law.py")
+    p = subprocess.run([sys.executable, script, "200", "1"], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-2000:]
+    n = int(re.search(r"after 200 steps: (\d+) contacts", p.stdout).group(1))
+    assert n > 100
+    assert f"outputs equal bit for bit in {n} of {n} contacts" in p.stdout, p.stdout
+    assert f"history equal bit for bit in {n} of {n} contacts" in p.stdout, p.stdout
+    slipping = int(re.search(r"\((\d+) of them carrying a friction force\)", p.stdout).group(1))
+    assert slipping > 0, p.stdout          # the slip branches are exercised
+
+
 def test_pinned_ab_says_which_run_failed(tmp_path):
     """When one checkout's coag.py fails, pinned_ab.py stops the other and says which one failed, and how, in
     one line (exit status 1)."""
