@@ -65,7 +65,8 @@ def one_by_one(bq, pp, ph, delta, g, sweeps):
 
 @njit(error_model="numpy")
 def fill(bq, pp, ph, lanes, sweeps):
-    """lanes (10, n): R, E*, c, s_b, K2, F_C, U0, gamma, U_off, a of the stored history."""
+    """lanes (10, n): R, E*, c, s_b, K2, F_C, U0, gamma, U_off, a of the stored history (the first ten rows
+    of lanes_of, read from the rows in a compiled loop: what filling the lanes costs)."""
     for _ in range(sweeps):
         for t in range(bq.shape[0]):
             q = bq[t]
@@ -83,34 +84,53 @@ def fill(bq, pp, ph, lanes, sweeps):
     return 0
 
 
+@register_jitable
+def newton_step(s, active, R, c, sb, d):
+    """One step of agglo.contact.jkr.contact_radius's Newton loop on a lane that is ``active`` (a mask)."""
+    f = s ** 4 / R - c * s - d
+    fp = 4.0 * s ** 3 / R - c
+    s_new = s - f / fp
+    s_new = s_new if s_new > sb else 0.5 * (s + sb)
+    upd = active & (fp > 0.0)
+    conv = abs(s_new - s) <= 4e-16 * s
+    return (s_new if upd else s), upd & (not conv)
+
+
+@register_jitable(inline="always")       # left a call, it keeps both lane loops from being vectorised
+def jkr_lane(R, E, c, sb, K2, FC, U0, gam, uoff, a_old, d):
+    """agglo.contact.jkr's normal_jkr (contact_radius from a warm start, force_of_a, potential_raw) on one
+    lane, with selects instead of branches and three masked Newton steps (newton_step). Returns a, F_ne,
+    F_crit, U and whether the lane is left to the scalar solve (still active after the three steps, a cold
+    start, or Hertz)."""
+    s = math.sqrt(a_old)
+    clamp = d <= sb ** 4 / R - c * sb
+    active = not clamp
+    s, active = newton_step(s, active, R, c, sb, d)      # three steps, written out: the loop over the lanes
+    s, active = newton_step(s, active, R, c, sb, d)      # must be the innermost one to be vectorised
+    s, active = newton_step(s, active, R, c, sb, d)
+    s = sb if clamp else s
+    a = s * s
+    fne = 4.0 * E * a ** 3 / (3.0 * R) - K2 * a * math.sqrt(a)
+    U = (8.0 * E * a ** 5 / (15.0 * R * R)
+         - 8.0 / 3.0 * math.sqrt(math.pi * gam * E) * a ** 3 * math.sqrt(a) / R
+         + 2.0 * math.pi * gam * a * a) - U0 - uoff
+    d_a = a * a / R - c * math.sqrt(a)
+    U = U + fne * (d - d_a) if d < d_a else U
+    left = active | ((not clamp) & (a_old <= sb * sb)) | (c == 0.0)
+    return a, fne, abs(fne + 2.0 * FC), U, left
+
+
 @njit(error_model="numpy")
-def in_lanes(Rv, Ev, cv, sbv, K2v, FCv, U0v, gv, uoffv, av, delta, out, left, sweeps):
-    """The operations of agglo.contact.jkr.contact_radius (warm start), force_of_a, potential_raw and
-    normal_jkr, lane by lane with selects instead of branches. out (4, n): a, F_ne, F_crit, U."""
-    n = Rv.shape[0]
+def in_lanes(X, delta, out, left, sweeps):
+    """The JKR normal slot over lanes: X (NIN, n) the inputs of lanes_of (its first ten rows are the slot's);
+    out (4, n): a, F_ne, F_crit, U."""
+    n = X.shape[1]
     for _ in range(sweeps):
         for k in range(n):
-            R, E, c, sb, d = Rv[k], Ev[k], cv[k], sbv[k], delta[k]
-            s = math.sqrt(av[k])
-            clamp = d <= sb ** 4 / R - c * sb
-            active = not clamp
-            s, active = newton_step(s, active, R, c, sb, d)      # three steps, written out: the loop over
-            s, active = newton_step(s, active, R, c, sb, d)      # the lanes must be the innermost one to be
-            s, active = newton_step(s, active, R, c, sb, d)      # vectorised
-            s = sb if clamp else s
-            a = s * s
-            fne = 4.0 * E * a ** 3 / (3.0 * R) - K2v[k] * a * math.sqrt(a)
-            U = (8.0 * E * a ** 5 / (15.0 * R * R)
-                 - 8.0 / 3.0 * math.sqrt(math.pi * gv[k] * E) * a ** 3 * math.sqrt(a) / R
-                 + 2.0 * math.pi * gv[k] * a * a) - U0v[k] - uoffv[k]
-            d_a = a * a / R - c * math.sqrt(a)
-            U = U + fne * (d - d_a) if d < d_a else U
-            out[0, k] = a
-            out[1, k] = fne
-            out[2, k] = abs(fne + 2.0 * FCv[k])
-            out[3, k] = U
-            # left to the scalar solve: still active after three steps, a cold start, or Hertz
-            left[k] = active or (not clamp and av[k] <= sb * sb) or c == 0.0
+            a, fne, fcrit, U, lf = jkr_lane(X[0, k], X[1, k], X[2, k], X[3, k], X[4, k], X[5, k], X[6, k],
+                                            X[7, k], X[8, k], X[9, k], delta[k])
+            out[0, k], out[1, k], out[2, k], out[3, k] = a, fne, fcrit, U
+            left[k] = lf
     return 0
 
 
@@ -144,18 +164,6 @@ def lanes_of(C, bq, n, delta, vn, vs, wr):
     return np.ascontiguousarray(np.array(cols))
 
 
-@register_jitable
-def newton_step(s, active, R, c, sb, d):
-    """One step of agglo.contact.jkr.contact_radius's Newton loop on a lane that is ``active`` (a mask)."""
-    f = s ** 4 / R - c * s - d
-    fp = 4.0 * s ** 3 / R - c
-    s_new = s - f / fp
-    s_new = s_new if s_new > sb else 0.5 * (s + sb)
-    upd = active & (fp > 0.0)
-    conv = abs(s_new - s) <= 4e-16 * s
-    return (s_new if upd else s), upd & (not conv)
-
-
 @njit(error_model="numpy")
 def whole_in_lanes(X, Y, dt, sweeps):
     """agglo.contact's normal_jkr, damping_viscous, sliding_spring and twisting_spring (rolling off), with
@@ -164,24 +172,9 @@ def whole_in_lanes(X, Y, dt, sweeps):
     n = X.shape[1]
     for _ in range(sweeps):
         for k in range(n):
-            R, E, c, sb, d = X[0, k], X[1, k], X[2, k], X[3, k], X[18, k]
-            a_old = X[9, k]
-            # normal (contact_radius, warm start; force_of_a; potential_raw)
-            s = math.sqrt(a_old)
-            clamp = d <= sb ** 4 / R - c * sb
-            active = not clamp
-            s, active = newton_step(s, active, R, c, sb, d)
-            s, active = newton_step(s, active, R, c, sb, d)
-            s, active = newton_step(s, active, R, c, sb, d)
-            s = sb if clamp else s
-            a = s * s
-            fne = 4.0 * E * a ** 3 / (3.0 * R) - X[4, k] * a * math.sqrt(a)
-            fcrit = abs(fne + 2.0 * X[5, k])
-            U = (8.0 * E * a ** 5 / (15.0 * R * R)
-                 - 8.0 / 3.0 * math.sqrt(math.pi * X[7, k] * E) * a ** 3 * math.sqrt(a) / R
-                 + 2.0 * math.pi * X[7, k] * a * a) - X[6, k] - X[8, k]
-            d_a = a * a / R - c * math.sqrt(a)
-            U = U + fne * (d - d_a) if d < d_a else U
+            E, a_old = X[1, k], X[9, k]
+            a, fne, fcrit, U, _ = jkr_lane(X[0, k], E, X[2, k], X[3, k], X[4, k], X[5, k], X[6, k], X[7, k],
+                                           X[8, k], a_old, X[18, k])
             # damping
             eta = X[11, k] * math.sqrt(X[10, k] * 4.0 / 3.0 * E * a)
             fnd = eta * X[22, k]
@@ -287,27 +280,26 @@ def main():
     numba.set_num_threads(1)
     s = built_after("dense20k", steps)
     C = s.pair_list
+    P = s.particles
     bq, nrm, delta = bonded_geometry(s)
     n = len(bq)
+    i, j = C.ij[bq, 0], C.ij[bq, 1]
+    vs, wr = P.v[j] - P.v[i], P.w[j] - P.w[i]
+    vn = (vs * nrm).sum(1)
+    X = lanes_of(C, bq, nrm, delta, vn, vs, wr)
     g = np.zeros((n, L.NG))
     lanes = np.zeros((10, n))
     out = np.zeros((4, n))
     left = np.zeros(n, np.bool_)
-    fill(bq, C.p, C.h, lanes, 1)
-    lane_args = tuple(np.ascontiguousarray(lanes[k]) for k in range(10))
     t1 = median_ns(one_by_one, (bq, C.p, C.h, delta, g, SWEEPS), n, rounds)
-    t2 = median_ns(in_lanes, lane_args + (delta, out, left, SWEEPS), n, rounds)
+    t2 = median_ns(in_lanes, (X, delta, out, left, SWEEPS), n, rounds)
     t3 = median_ns(fill, (bq, C.p, C.h, lanes, SWEEPS), n, rounds)
+    assert np.array_equal(lanes, X[:10])          # the fill timed is the lanes' own first ten rows
     ref = g[:, [L.G_A, L.G_FNE, L.G_FCRIT, L.G_UN]].T
     same = int(np.all(ref == out, axis=0).sum())
     rel = float(np.max(np.abs(ref - out) / np.maximum(np.abs(ref), 1e-300)))
     # 4. the whole law
-    P = s.particles
-    i, j = C.ij[bq, 0], C.ij[bq, 1]
-    vs, wr = P.v[j] - P.v[i], P.w[j] - P.w[i]
-    vn = (vs * nrm).sum(1)
     h0, g0 = C.h.copy(), C.g.copy()
-    X = lanes_of(C, bq, nrm, delta, vn, vs, wr)
     whole = whole_one_by_one(s.kernel.law)
     whole(bq, C.p, C.h, C.g, delta, nrm, vn, vs, wr, s.dt, 1)
     Y = np.zeros((NOUT + 5, n))

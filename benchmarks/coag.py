@@ -97,7 +97,8 @@ def bonded_geometry(s, x=None):
 
 def built_after(scene, steps, **options):
     """The system of published scene ``scene`` (:func:`build` with ``options``) advanced ``steps`` steps: the
-    late state that the in-process benchmarks time (call_cost, contact_cost, pair_pass_cost, bitwise)."""
+    late state that the in-process benchmarks time (call_cost, contact_cost, pair_pass_cost, particle_floor,
+    batched_law, jkr_solve, bitwise)."""
     s = build(dict(np.load(scene_file(scene))), **options)
     s.run(steps)
     return s

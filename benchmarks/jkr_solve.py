@@ -20,13 +20,12 @@ from numba import njit
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from coag import bonded_geometry, built_after  # noqa: E402
+from coag import bonded_geometry, built_after, counts  # noqa: E402
 from agglo.contact import layout as L  # noqa: E402
 from agglo.contact.jkr import contact_radius  # noqa: E402
 from agglo.jit import hot  # noqa: E402
 
-steps = int(sys.argv[1]) if len(sys.argv) > 1 else 20000
-rounds = int(sys.argv[2]) if len(sys.argv) > 2 else 7
+steps, rounds = counts("jkr_solve", sys.argv[1:], (("S", 20000, 0), ("R", 7, 1)))
 SWEEPS = 50
 
 

@@ -133,10 +133,10 @@ def test_pinned_ab_refuses_what_it_cannot_run(tmp_path):
 
 
 def test_in_process_benchmarks_refuse_bad_counts():
-    """benchmarks/particle_floor.py, pair_pass_cost.py (``[S] [R] [K]``) and batched_law.py (``[S] [R]``): a
-    count that is not a whole number, one below its least value, or one argument too many gets one line
-    naming it and the allowed range, exit status 2, and nothing on stdout, before the scene is built; so does
-    profile_passes.py's --reps below 1."""
+    """benchmarks/particle_floor.py, pair_pass_cost.py (``[S] [R] [K]``), batched_law.py and jkr_solve.py
+    (``[S] [R]``): a count that is not a whole number, one below its least value, or one argument too many
+    gets one line naming it and the allowed range, exit status 2, and nothing on stdout, before the scene is
+    built; so does profile_passes.py's --reps below 1."""
     import os
     import subprocess
     import sys
@@ -145,7 +145,8 @@ def test_in_process_benchmarks_refuse_bad_counts():
     with_k = ((["10", "1", "-1"], "K = '-1': give a whole number of at least 1"),
               (["1", "1", "1", "1"], "4 arguments, at most 3 (S R K)"))
     for name, cases in (("particle_floor.py", common + with_k), ("pair_pass_cost.py", common + with_k),
-                        ("batched_law.py", common + ((["1", "1", "1"], "3 arguments, at most 2 (S R)"),))):
+                        ("batched_law.py", common + ((["1", "1", "1"], "3 arguments, at most 2 (S R)"),)),
+                        ("jkr_solve.py", common + ((["1", "1", "1"], "3 arguments, at most 2 (S R)"),))):
         script = os.path.join(os.path.dirname(__file__), "..", "benchmarks", name)
         for args, says in cases:
             p = subprocess.run([sys.executable, script, *args], capture_output=True, text=True, timeout=120)
