@@ -41,9 +41,9 @@ def _add_pair_args(p, single_speed=True):
                         "its axis; its material: the --wall-* flags) (default 2.5e-6)")
     if single_speed:
         g.add_argument("--v", type=real, default=0.1, help="impact speed [m/s] (default 0.1)")
-    g.add_argument("--theta", type=real, default=0.0,
+    g.add_argument("--theta", type=real, default=None,
                    help="impact angle [deg] from the line of centres, in [0, 90) (default 0)")
-    g.add_argument("--b", type=real, help="impact parameter [m] instead of --theta (sphere pairs)")
+    g.add_argument("--b", type=real, help="impact parameter [m] instead of --theta (sphere pairs; not with --theta)")
     g.add_argument("--omega1", type=vec3, help="initial spin of particle 1 [rad/s] as wx,wy,wz "
                    "(x: line of centres, y: tangential impact velocity)")
     g.add_argument("--omega2", type=vec3, help="initial spin of particle 2 [rad/s] as wx,wy,wz")
@@ -68,7 +68,10 @@ def _pair_kwargs(a):
         from criteria.formula import parse_r2
         from criteria.sweep import fibre_as_sphere
         r2, m2 = fibre_as_sphere(parse_r2(r2).radius, mw)
-    kw = dict(r1=a.r1, r2=r2, theta=a.theta, material=m1, material2=m2, wall_material=mw,
+    if a.b is not None and a.theta is not None:
+        raise InputError(f"--b {a.b:g} and --theta {a.theta:g}: give one of them (the impact parameter fixes the "
+                         "angle, sin(theta) = b/(r1 + r2))")
+    kw = dict(r1=a.r1, r2=r2, theta=0.0 if a.theta is None else a.theta, material=m1, material2=m2, wall_material=mw,
               break_at=a.break_at, damping_mass=a.damping_mass, damping=a.damping, sliding=a.sliding,
               rolling=a.rolling, twisting=a.twisting, dt=a.dt, omega1=a.omega1, omega2=a.omega2)
     if a.steps_per_period is not None:
@@ -102,7 +105,8 @@ def cmd_collide(a):
           + (f" (+ {r.compile_time_s:.2f} s first call: JIT compile or cache load)" if r.compile_time_s > 0.05 else ""))
     print(f"energy       initial {E['initial']:.6e} J")
     for k, v in E["dissipated"].items():
-        print(f"  {k:22s} {v:.6e} J  {v / E['initial']:8.4f}")
+        v += 0.0                        # -0.0 (a mechanism that did no work) prints as 0
+        print(f"  {k:22s} {v:.6e} J  {v / E['initial'] + 0.0:8.4f}")
     print(f"  {'kinetic (final)':22s} {E['kinetic_final']:.6e} J  {E['kinetic_final'] / E['initial']:8.4f}")
     print(f"  {'elastic (final)':22s} {E['elastic_final']:.6e} J  {E['elastic_final'] / E['initial']:8.4f}")
     print(f"  {'stiffness work':22s} {E['stiffness_work']:.6e} J")
@@ -137,6 +141,9 @@ def cmd_critical(a):
     print(f"V_CN         {r.v_cn:.6g} m/s")
     print(f"evaluations  {r.evaluations}   wall time {r.wall_time_s * 1e3:.1f} ms   dt at V_C {r.dt_at_v_c:.3e} s"
           + (f"   (+ {r.compile_time_s:.2f} s first call: JIT compile or cache load)" if r.compile_time_s > 0.05 else ""))
+    lo_v, hi_v = r.scan[0][0], r.scan[-1][0]
+    print(f"scan         {len(r.scan)} speeds {lo_v:.4g} .. {hi_v:.4g} m/s"
+          + (" (the slowest sticks: slower impacts were not scanned)" if r.scan[0][1] else ""))
     if r.note:
         print(f"note         {r.note}")
 
@@ -146,7 +153,8 @@ def cmd_run(a):
     from .scene import Scene
     sc = Scene.load(a.scene)
     if os.path.exists(os.path.join(a.out, "summary.json")) and not a.resume and not a.force:
-        raise InputError(f"--out {a.out} already holds a finished run; give --force to overwrite or --resume")
+        more = " or --resume" if os.path.exists(os.path.join(a.out, "checkpoint.h5")) else ""
+        raise InputError(f"--out {a.out} already holds a finished run; give --force to overwrite{more}")
     if (getattr(a, "collisions", None) or sc.collisions) == "criterion":
         from criteria.collisions import run_cli     # the face above both packages: imported only here
         return run_cli(sc, a)
@@ -292,7 +300,7 @@ def _fill_study(st):
 
 def _fill_run(rn):
     rn.add_argument("scene", help="scene file (TOML)")
-    rn.add_argument("--out", default="run_out", help="output folder")
+    rn.add_argument("--out", default="run_out", help="output folder (default ./run_out)")
     rn.add_argument("--resume", action="store_true", help="continue from the checkpoint in --out")
     rn.add_argument("--force", action="store_true", help="overwrite a finished run in --out")
     rn.add_argument("--quiet", action="store_true", help="no progress line")
@@ -310,7 +318,7 @@ def _fill_demo(d):
 
 def _fill_report(rr):
     rr.add_argument("which", choices=("accuracy", "stability", "surrogate"))
-    rr.add_argument("--out", default="report_out")
+    rr.add_argument("--out", default="report_out", help="output folder (default ./report_out)")
     rr.add_argument("--quick", action="store_true", help="accuracy: a shorter ladder (for a quick look)")
     rr.add_argument("--seeds", type=whole(2, 100),
                     help="surrogate: seeds per scene and model (default 3; 2 .. 100)")
@@ -367,6 +375,13 @@ def main(argv=None):
     except InputError as e:
         sys.stderr.write(f"agglo: error: {e}\n")
         return 2
+    except KeyboardInterrupt:           # Ctrl-C: one line, no traceback; written files are whole (atomic writes)
+        hint = ""
+        if a.func is cmd_run:
+            hint = ("; a scene that writes checkpoints (output.checkpoint_every) goes on from its last one with the "
+                    "same command and --resume")
+        sys.stderr.write(f"agglo: interrupted{hint}\n")
+        return 130
     except BrokenPipeError:             # `agglo ... | head`: the reader left; nothing more to say
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())   # no second error at exit
         return 0

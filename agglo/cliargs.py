@@ -88,7 +88,11 @@ def radius_or_wall(s):
         return "wall"
     if t.startswith(("fibre:", "fiber:")):
         return s                          # checked by criteria.parse_r2, which names the range
-    r = real(s)
+    try:
+        r = real(s)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"{s!r}: give a radius in m, 'wall' or 'fibre:RC' (RC the fibre radius "
+                                         "in m)") from None
     if r != r or r in (float("inf"), float("-inf")):  # the API reads r2 = inf as a wall: here that is 'wall'
         from .errors import allowed_range
         from .materials import RANGES

@@ -4,7 +4,10 @@ Scan-then-bisection: outcomes on a geometric grid of impact speeds around the un
 ``V0 = sqrt(2 U_break/m*)/cos(theta)`` locate every stick/rebound transition; each is then bisected (in
 log speed) until ``hi/lo - 1 <= rtol``. V_C is the midpoint of the first stick -> rebound bracket, with
 half its width as the error bar. If the sticking speeds form more than one interval the result says so
-and lists them (``stick_intervals``); the scan grid is reported so a user can see what was looked at.
+and lists them (``stick_intervals``, [lo, hi] in m/s: ``hi`` None when the top of the scan still sticks,
+``lo`` the slowest speed scanned when that one sticks, for the scan looks no lower); the scan grid is
+reported (``scan``: each speed scanned, slowest first, and whether it stuck) so a user can see what was
+looked at.
 
 The scan stays inside the speeds :func:`agglo.collide` represents (``agglo.materials.RANGES['speed']``,
 1e-6 .. 1e3 m/s) and inside the small-overlap validity of JKR. Documented results that are not a
@@ -35,6 +38,7 @@ class CriticalResult:
     bracket: list | None
     stick_intervals: list
     single_interval: bool
+    scan: list
     evaluations: int
     wall_time_s: float
     compile_time_s: float
@@ -53,7 +57,8 @@ def critical_velocity(r1=2.5e-6, r2=2.5e-6, theta=0.0, rtol=1e-3, material=None,
     """V_C at one impact angle (degrees) to relative tolerance ``rtol``; see the module docstring.
     ``setup`` (an :class:`agglo.pair.PairSetup`) replaces the pair/material/model arguments."""
     t0 = time.perf_counter()
-    rtol = check_range("rtol", rtol, 1e-9, 0.5, lo_open=False, hi_open=False, why="a bisection in log speed: below 1e-9 the bracket reaches float resolution")
+    rtol = check_range("rtol", rtol, 1e-9, 0.5, lo_open=False, hi_open=False, why="a bisection in log speed: below 1e-9 the bracket reaches float resolution, above 0.5 the "
+                       "midpoint is no estimate")
     theta = check_range("theta", theta, 0.0, 90.0, lo_open=False, unit="degrees")
     s = setup or PairSetup.make(r1, r2, material, material2, wall_material, break_at, damping_mass, damping,
                                 sliding, rolling, twisting)
@@ -72,7 +77,7 @@ def critical_velocity(r1=2.5e-6, r2=2.5e-6, theta=0.0, rtol=1e-3, material=None,
 
     U_b = float(s.lm["U_break"])
     if U_b <= 0.0:
-        return CriticalResult(0.0, 0.0, 0.0, theta, None, [], True, 0, time.perf_counter() - t0, 0.0, rtol,
+        return CriticalResult(0.0, 0.0, 0.0, theta, None, [], True, [], 0, time.perf_counter() - t0, 0.0, rtol,
                               None, f"no adhesion (gamma = {s.pp.gamma:g} J/m^2, break energy {U_b:g} J): "
                               "every collision rebounds")
     v0 = math.sqrt(2.0 * U_b / s.pp.m_eff) / math.cos(math.radians(theta))
@@ -82,7 +87,7 @@ def critical_velocity(r1=2.5e-6, r2=2.5e-6, theta=0.0, rtol=1e-3, material=None,
     hi = check_range("v_max", v_max, lo, v_ceil, hi_open=False, unit="m/s") if v_max is not None else \
         min(SCAN_HI * v0, v_ceil)
     if hi <= lo:
-        return CriticalResult(None, None, None, theta, None, [], True, 0, time.perf_counter() - t0, 0.0, rtol,
+        return CriticalResult(None, None, None, theta, None, [], True, [], 0, time.perf_counter() - t0, 0.0, rtol,
                               None, f"no sticking found: the estimate V_C ~ {v0:.3g} m/s is below the slowest "
                               f"impact the model represents ({v_floor:g} m/s)")
     n = max(2, int(math.ceil(math.log(hi / lo) / math.log(SCAN_RATIO))) + 1)
@@ -143,7 +148,7 @@ def critical_velocity(r1=2.5e-6, r2=2.5e-6, theta=0.0, rtol=1e-3, material=None,
         v_c=v_c, v_cn=v_c * math.cos(math.radians(theta)) if v_c else None,
         v_c_error=0.5 * (first[1] - first[0]) if first else None, theta_deg=theta,
         bracket=list(first) if first else None, stick_intervals=intervals,
-        single_interval=len(intervals) <= 1, evaluations=n_eval,
+        single_interval=len(intervals) <= 1, scan=[[v, bool(o)] for v, o in zip(grid, out)], evaluations=n_eval,
         wall_time_s=time.perf_counter() - t0 - compile_s, compile_time_s=compile_s,
         rtol=rtol, dt_at_v_c=dt_vc, note=note)
 

@@ -245,6 +245,9 @@ def collide(r1=2.5e-6, r2=2.5e-6, v=0.1, theta=0.0, b=None, material=None, mater
     if b is not None:
         if s.wall:
             raise InputError("b (impact parameter) is for sphere pairs; give theta for a wall")
+        if theta != 0.0:
+            raise InputError(f"b = {b!r} and theta = {theta!r}: give one of them (the impact parameter fixes the "
+                             "angle, sin(theta) = b/(r1 + r2))")
         b = check_range("b", b, 0.0, s.r1 + s.r2, lo_open=False, unit=f"m (r1 + r2 = {s.r1 + s.r2:g})")
         theta = math.degrees(math.asin(b / (s.r1 + s.r2)))
     theta = check_range("theta", theta, 0.0, 90.0, lo_open=False, unit="degrees")

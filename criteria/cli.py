@@ -138,7 +138,9 @@ def _fill_criterion(cr):
 
 
 def _fill_criterion_report(rp):
-    rp.add_argument("--out", default="docs/criterion")
+    rp.add_argument("--out", default="criterion_report",
+                    help="output folder (default ./criterion_report; the repository's docs/criterion is made with "
+                         "--out docs/criterion)")
     rp.add_argument("--sweeps", help="folder of the held-out sweeps (default: the shipped ones)")
     rp.set_defaults(func=cmd_criterion_report)
 

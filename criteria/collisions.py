@@ -577,8 +577,14 @@ def run_cli(scene, args):
     ce = s["capture_efficiency"]
     print(f"stopped by {s['stopped_by']} at t = {s['time_s']:.4e} s after {s['steps']} steps "
           f"({s['wall_time_s']:.1f} s wall)")
-    print(f"injected {s['particles_injected']}, deposited {s['deposited']} (capture efficiency "
-          f"{ce if ce is None else round(ce, 4)}), escaped {s['escaped']}, rebounds {ev['rebounds']}, "
+    if ce is None:                        # no collector (coagulation): what grew, as the DEM's run prints it
+        from agglo.output import cluster_stats
+        clusters, n_agg, mean, largest = cluster_stats(s["agglomerate_size_distribution"])
+        grown = f"{n_agg} agglomerates of >= 2 (mean size {mean:.2f}, largest {largest})" if n_agg else "none of >= 2"
+        made = f"{s['particles_alive']} particles in {clusters} clusters: {grown}; merges {ev['merges']}"
+    else:
+        made = f"deposited {s['deposited']} (capture efficiency {round(ce, 4)})"
+    print(f"injected {s['particles_injected']}, {made}, escaped {s['escaped']}, rebounds {ev['rebounds']}, "
           f"blocked injections {ev['blocked_injections']}, mean coordination {s['mean_coordination']:.2f}")
     print(f"outputs in {os.path.abspath(args.out)}: frames.pvd, "
           + ("timeseries.h5, " if scene.out_hdf5 else "") + "summary.json"

@@ -84,7 +84,7 @@ def parse_r2(text):
         try:
             rc = float(val)
         except ValueError:
-            rc = math.nan
+            raise InputError(f"r2 = {text!r}: the fibre radius RC of 'fibre:RC' must be a number in m") from None
         return Fibre(check_fibre_radius(f"r2 = {text!r}", rc))
     try:
         r = float(t)

@@ -209,7 +209,7 @@ def orbital_check(sweeps):
                 max=float(ratios.max()))
 
 
-def run(out="docs/criterion", sweeps=None):
+def run(out="criterion_report", sweeps=None):
     from .analytic import DATA
     sweeps = sweeps or str(DATA / "sweeps")
     t0 = time.perf_counter()

@@ -174,6 +174,13 @@ def run(points, results, scheduler=None, workers=None, progress=True):
     ``workers=0`` runs in this process (no Dask). Returns all results of these points."""
     have = {r["key"]: r for r in load(results)}
     todo = [p for p in points if key(p) not in have]
+    if todo and not (workers == 0 and scheduler is None):
+        try:                             # before anything is created: a missing Dask leaves no empty results file
+            import dask.distributed  # noqa: F401
+        except ImportError:
+            from agglo.errors import InputError
+            raise InputError("the sweep runs on Dask, which is not installed: pip install 'agglo[sweep]', or give "
+                             "--workers 0 to run the points in this process") from None
     os.makedirs(os.path.dirname(os.path.abspath(results)), exist_ok=True)
     t0 = time.perf_counter()
     done = 0

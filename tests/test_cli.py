@@ -8,6 +8,8 @@ import pytest
 
 from agglo.cli import main
 
+EXAMPLES = "examples"
+
 
 def run(*args):
     p = subprocess.run([sys.executable, "-m", "agglo.cli", *args], capture_output=True, text=True, timeout=600)
@@ -64,7 +66,11 @@ E_RANGE = "[100000, 1e+13] Pa"
     (["sweep", "--seed", "-1"], "argument --seed: -1 is outside the allowed range [0, inf)"),
     (["fit", "--n-fit", "2"], "argument --n-fit: 2 is outside the allowed range [10, inf)"),
     (["collide", "--steps-per-period", "2.5"], "argument --steps-per-period: '2.5' is not a whole number in [4, inf)"),
-    (["criterion", "--vn", "1", "--r2", "x"], "argument --r2: 'x' is not a number"),
+    (["criterion", "--vn", "1", "--r2", "x"], "argument --r2: 'x': give a radius in m, 'wall' or 'fibre:RC'"),
+    (["collide", "--r2", "walll"], "argument --r2: 'walll': give a radius in m, 'wall' or 'fibre:RC'"),
+    (["collide", "--r2", "fibre:abc"], "the fibre radius RC of 'fibre:RC' must be a number in m"),
+    (["collide", "--b", "4e-6", "--theta", "10"], "--b 4e-06 and --theta 10: give one of them"),
+    (["critical", "--rtol", "0.6"], "above 0.5 the midpoint is no estimate"),
     (["criterion", "--vn", "nan"], "vn = nan must be a finite number; the allowed range is [1e-06, 1000] m/s"),
     (["criterion", "--vn", "1", "--vt", "-1e-3"], "vt = -0.001 is outside the allowed range [0, 1000] m/s"),
 ])
@@ -94,6 +100,30 @@ def test_help():
     assert code == 0 and "--xi-crit" in out and "--break-at" in out
 
 
+def test_a_finished_run_without_checkpoint_is_not_offered_resume(tmp_path):
+    (tmp_path / "summary.json").write_text("{}")
+    code, _, err = run("run", os.path.join(EXAMPLES, "coagulation_box.toml"), "--out", str(tmp_path))
+    assert code == 2 and "give --force to overwrite" in err and "--resume" not in err, err
+    (tmp_path / "checkpoint.h5").write_bytes(b"")
+    code, _, err = run("run", os.path.join(EXAMPLES, "coagulation_box.toml"), "--out", str(tmp_path))
+    assert code == 2 and "give --force to overwrite or --resume" in err, err
+
+
+def test_ctrl_c_is_one_line_and_exit_130(monkeypatch, capsys):
+    import agglo.cli as cli
+
+    def interrupted(a):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(cli, "cmd_collide", interrupted)
+    assert main(["collide"]) == 130
+    err = capsys.readouterr().err
+    assert err == "agglo: interrupted\n"
+    monkeypatch.setattr(cli, "cmd_run", interrupted)
+    assert main(["run", os.path.join(EXAMPLES, "coagulation_box.toml")]) == 130
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "--resume" in err, err
+
+
 def test_impact_parameter_and_spin_flags(capsys):
     assert main(["collide", "--v", "0.3", "--b", "2.5e-6", "--omega1", "0,0,1e5", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
@@ -118,6 +148,22 @@ def test_api_refuses_what_the_model_cannot_represent(call, needle):
     with pytest.raises(agglo.InputError) as e:
         call(agglo)
     assert needle in str(e.value) and "\n" not in str(e.value) and "allowed range" in str(e.value)
+
+
+def test_critical_reports_its_scan_and_the_intervals_agree_with_it(capsys):
+    """Every speed scanned is listed with its outcome, slowest first; each sticking speed lies in a stick
+    interval and each rebound outside all of them (an interval's lower end is the slowest speed scanned when
+    that one sticks); the text output says when slower impacts were not scanned."""
+    import agglo
+    r = agglo.critical_velocity(theta=60, rtol=1e-2)
+    speeds = [v for v, _ in r.scan]
+    assert len(speeds) >= 5 and speeds == sorted(speeds)
+    inside = lambda v: any(lo <= v and (hi is None or v <= hi) for lo, hi in r.stick_intervals)
+    assert all(inside(v) == stuck for v, stuck in r.scan)
+    assert r.scan[0][1] and r.stick_intervals[0][0] == r.scan[0][0]
+    assert r.bracket[0] < r.v_c < r.bracket[1] and not inside(r.bracket[1])
+    assert main(["critical", "--theta", "60", "--rtol", "1e-2"]) == 0
+    assert "(the slowest sticks: slower impacts were not scanned)" in capsys.readouterr().out
 
 
 def test_critical_without_adhesion_is_a_documented_result(capsys):

@@ -180,11 +180,13 @@ def test_extreme_cases_run_or_refuse_never_nan():
     (False, 0.5, 0.0, 0.0, {}), (False, 0.1, 0.0, 0.0, {}), (False, 0.6, 50.0, 2e4, {}),
     (True, 0.8, 30.0, 0.0, {}), (False, 0.5, 40.0, 0.0, dict(rolling=False, twisting=False)),
     (True, 0.05, 60.0, -1e4, dict(damping=False)),
+    (False, 2.2, 88.0, 0.0, {}),          # over 1024 steps: the step ramp's 2.0 ** step once overflowed in Python
 ])
 def test_interpreted_pair_kernel_agrees_with_the_compiled_one(wall, v, theta, spin, sel):
     """The plain-Python run of the pair kernel (a process's first collisions, agglo.pair.INTERPRETED_BUDGET_S)
     against the numba run of the same text: same step count and outcome; states, tallies and outputs equal to
-    round-off (libm and numpy's Python functions against numba's own)."""
+    round-off (libm and numpy's Python functions against numba's own). The grazing case runs past 1024
+    steps, where plain Python's float power overflows (numba's gives inf)."""
     from agglo.pair import HISTORY_COLUMNS, NO, NT, PairSetup
     s = PairSetup.make(r2="wall" if wall else 2.5e-6, **sel)
     X0, V0, W0 = s.initial_state(v, theta, np.array([0.0, 0.0, spin]), np.zeros(3))
@@ -198,6 +200,7 @@ def test_interpreted_pair_kernel_agrees_with_the_compiled_one(wall, v, theta, sp
     (Xp, Vp, Wp, op, tp, rp), (Xn, Vn, Wn, on, tn, rn) = res
     from agglo.pair_layout import O_STATUS, O_STEPS
     assert op[O_STEPS] == on[O_STEPS] > 20 and op[O_STATUS] == on[O_STATUS]
+    assert theta < 88.0 or op[O_STEPS] > 1100
     for a, b in ((Xp, Xn), (Vp, Vn), (Wp, Wn), (op, on), (tp, tn), (rp, rn)):
         assert np.allclose(a, b, rtol=1e-9, atol=1e-12 * np.abs(b).max())
 

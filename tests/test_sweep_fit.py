@@ -81,3 +81,17 @@ def test_fit_pipeline_small(tmp_path):
     assert saved["coef"] == doc["coef"] and list(doc["coef"]) == list(COEF_NAMES)
     assert doc["holdout"]["vcn"]["all"]["max_abs_rel_error"] < 0.2
     assert "agglo fit" in doc["provenance"]
+
+
+def test_a_sweep_without_dask_is_refused_before_anything_is_written(tmp_path, monkeypatch):
+    """Dask is the optional [sweep] extra: without it a sweep on a cluster is one line naming the way out,
+    and no results file (nor its folder) is created; with --workers 0 it runs in the process."""
+    import sys
+    import agglo
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)      # import dask.distributed -> ImportError
+    res = tmp_path / "new" / "s.jsonl"
+    with pytest.raises(agglo.InputError, match=r"pip install 'agglo\[sweep\]', or give --workers 0") as e:
+        sweep.run(sweep.sample(2, 3), str(res), progress=False)
+    assert "\n" not in str(e.value) and not (tmp_path / "new").exists()
+    rows = sweep.run(sweep.sample(1, 3), str(res), workers=0, progress=False)
+    assert len(rows) == 1 and res.exists()

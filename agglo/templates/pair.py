@@ -139,7 +139,7 @@ def run(X, V, W, invm, invI, rad, p, dt, t_max, max_steps, rec_every, rec, tally
     while True:
         # step control: ramp up from first touch, and approach the break point geometrically, so the
         # Verlet modified-energy offset (~ tau^2) is small where the run starts and ends
-        tau = min(dt, tau_min * 2.0 ** step)
+        tau = min(dt, tau_min * 2.0 ** min(step, RAMP_LEVELS))     # (capped: 2.0 ** 1024 overflows in Python)
         vn_now = relative_kinematics(n, arm[0], arm[1], V[0], V[1], W[0], W[1], vsd, wrd)
         if vn_now < 0.0:
             tau = min(tau, max(tau_min, BREAK_APPROACH * (delta - dbreak) / -vn_now))
