@@ -81,14 +81,21 @@ def _pair_kwargs(a):
 
 def cmd_collide(a):
     from .pair import collide
-    if a.history:                       # refused before the collision runs: nothing is created for it
+    if a.history is not None:           # refused before the collision runs: nothing is created for it
         folder = os.path.dirname(os.path.abspath(a.history))
-        if os.path.isdir(a.history) or not os.path.isdir(folder):
-            raise InputError(f"--history {a.history}: give a file path in an existing folder"
-                             f"{' (this is a folder)' if os.path.isdir(a.history) else f' ({folder} does not exist)'}")
+        if not a.history or os.path.isdir(a.history) or not os.path.isdir(folder):
+            why = (" (this is a folder)" if a.history and os.path.isdir(a.history) else
+                   f" ({folder} is not a folder)" if a.history else "")
+            raise InputError(f"--history {a.history!r}: give a file path in an existing folder{why}")
+        if os.path.lexists(a.history):
+            raise InputError(f"--history {a.history}: the file exists; give a new path (agglo never overwrites a "
+                             "file it did not create)")
     r = collide(v=a.v, b=a.b, history=bool(a.history), **_pair_kwargs(a))
     if a.history:
-        _write_history(a.history, r)
+        try:
+            _write_history(a.history, r)
+        except OSError as e:
+            raise InputError(f"--history {a.history}: cannot write it ({e.strerror or e}); nothing written") from None
     if a.json:
         print(json.dumps(r.to_dict(), indent=2))
         return
@@ -198,13 +205,20 @@ def cmd_study(a):
     """The seed's oblique-collision study for the reference pair: V_CN against impact angle."""
     import time
     from .critical import critical_velocity
-    from .io import atomic_path, folder_lock, write_json, write_text
+    from .io import atomic_path, check_new_or_own, folder_lock, write_json, write_text
     out = os.path.abspath(a.out)
-    angles = [float(x) for x in a.angles.split(",")] if a.angles else \
-        [0, 10, 20, 30, 40, 50, 55, 60, 65, 70, 75, 80, 85, 88]
+    if a.angles is None:
+        angles = [0, 10, 20, 30, 40, 50, 55, 60, 65, 70, 75, 80, 85, 88]
+    else:
+        try:
+            angles = [float(x) for x in a.angles.split(",")]
+        except ValueError:
+            raise InputError(f"--angles {a.angles!r}: give comma-separated impact angles in degrees, each in "
+                             "[0, 90), such as 0,45,80") from None
     for th in angles:
         if not 0 <= th < 90:
             raise InputError(f"--angles: {th:g} is outside [0, 90) degrees")
+    check_new_or_own(out)
     t0 = time.perf_counter()
     print("agglo study: critical sticking velocity of the reference pair (two 2.5 um spheres, E = 10 GPa,\n"
           "gamma = 15 mJ/m^2, e0 = 0.6, mu = 0.3; JKR with sliding, rolling and twisting resistance)")
@@ -268,7 +282,8 @@ def cmd_report(a):
         if getattr(a, flag) is not None:
             raise InputError(f"--{flag.replace('_', '-')} is an option of agglo report surrogate only")
     from . import report
-    from .io import folder_lock
+    from .io import check_new_or_own, folder_lock
+    check_new_or_own(a.out)
     with folder_lock(a.out):
         rows = report.accuracy(a.out, quick=a.quick)[0] if a.which == "accuracy" else report.stability(a.out)
     print(open(os.path.join(a.out, f"{a.which}.md")).read())

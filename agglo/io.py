@@ -5,7 +5,10 @@
   expects: a new file ``0o666 & ~umask`` (as ``open()`` would give), a replaced file its old mode.
 * :func:`folder_lock` -- every command that writes a folder holds this exclusive, non-blocking lock on it,
   so two agglo processes never interleave their files in one folder.
+* :func:`check_new_or_own` -- a command that writes files of fixed names into a folder refuses one that
+  holds files but no lock file of agglo's: it never writes among (or over) a user's own files.
 """
+import re
 import errno
 import json
 import os
@@ -75,6 +78,33 @@ def _jsonable(x):
     raise TypeError(f"not JSON serialisable: {type(x).__name__}")
 
 
+_PID_LINE = re.compile(rb"^(\d{1,10}\n)?$")      # what folder_lock writes into its lock file: a pid, or nothing
+
+
+def own_lock(path):
+    """True if folder ``path`` holds a lock file of agglo's: a regular file (not a link) named LOCK_NAME whose
+    content is empty or one pid line, as :func:`folder_lock` writes it."""
+    lock = os.path.join(path, LOCK_NAME)
+    try:
+        st = os.lstat(lock)
+        if not stat.S_ISREG(st.st_mode) or st.st_size > 11:
+            return False
+        with open(lock, "rb") as f:
+            return bool(_PID_LINE.match(f.read()))
+    except OSError:
+        return False
+
+
+def check_new_or_own(path, flag="--out"):
+    """Refuse (one line, nothing written) a folder ``path`` that holds files but no lock file of agglo's
+    (:func:`own_lock`): the files a command writes there would fall among, or over, a user's own. A new or
+    empty folder, or one agglo wrote before, is accepted."""
+    path = os.fspath(path)
+    if os.path.isdir(path) and any(e != LOCK_NAME for e in os.listdir(path)) and not own_lock(path):
+        raise InputError(f"{flag} {path} holds files agglo did not write (no {LOCK_NAME} of agglo's); choose a new "
+                         "or empty folder: agglo never writes among a user's files")
+
+
 @contextmanager
 def folder_lock(path):
     """Create folder ``path`` if needed and hold an exclusive lock on it for the ``with`` block.
@@ -102,8 +132,11 @@ def folder_lock(path):
     if not os.path.isdir(path):
         raise InputError(f"{path} is not a folder")
     lock = os.path.join(path, LOCK_NAME)
+    if os.path.lexists(lock) and not own_lock(path):
+        raise InputError(f"{path}: its {LOCK_NAME} was not written by agglo (a link, a folder, or other content); "
+                         "refusing to write into it (choose another folder)")
     try:
-        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o666)
     except OSError as e:
         raise InputError(f"cannot write into the folder {path}: {e.strerror}") from None
     try:

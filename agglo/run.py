@@ -37,7 +37,7 @@ import numpy as np
 
 from .engine import VIEWS
 from .errors import InputError
-from .io import LOCK_NAME, folder_lock, write_json
+from .io import check_new_or_own, folder_lock, write_json
 from .output import plots, read_h5, write_h5, write_pvd, write_vtu
 from .state import CHECKPOINT_FIELDS, Particles, Tallies
 
@@ -146,9 +146,7 @@ class Runner:
     def run(self):
         """Run to the stop under the folder lock; returns the summary dict. A failed write raises InputError
         (one line: the file, the reason, the step, and whether a checkpoint can be resumed)."""
-        if os.path.isdir(self.out) and os.listdir(self.out) and not os.path.exists(os.path.join(self.out, LOCK_NAME)):
-            raise InputError(f"--out {self.out} holds files agglo did not write (no {LOCK_NAME}); choose a new or "
-                             "empty folder: a run never writes among a user's files")
+        check_new_or_own(self.out)
         with folder_lock(self.out):
             self._remove_own_parts()
             if self.resume:
@@ -159,6 +157,11 @@ class Runner:
                 if isinstance(e, InputError):
                     raise
                 raise InputError(f"{self.scene.src}: at step {self.sysm.step}: {e}") from None
+            except RuntimeError as e:            # the engine's own checks (bonds lost from the list: a blow-up)
+                kept = (f"the checkpoint of step {self.saved_step} is kept" if self.saved_step is not None
+                        else "no checkpoint was written")
+                raise InputError(f"{self.scene.src}: the run went unstable at step {self.sysm.step} ({e}): a body "
+                                 f"force, speed or time step too large for the contacts? {kept}") from None
 
     @contextmanager
     def _writing(self, name):

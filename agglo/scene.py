@@ -69,6 +69,7 @@ AXES = {"x": 0, "y": 1, "z": 2}
 RADIUS_MIN, RADIUS_MAX = 1e-9, 1e-2          # m
 GSD_MAX = 10.0
 MAX_STEPS = 10 ** 12
+MAX_SCENE_BYTES = 64 * 2 ** 20                # a scene file is read whole: a device or a runaway file is refused above this
 MEMORY_PER_PARTICLE = 201                    # bytes per particle slot of the engine (README, "Memory")
 DEM_SECONDS_PER_PARTICLE_STEP = 2.8e-7       # the demo: 25 s once compiled for 8.8e7 particle-steps (run-time warning)
 MEMORY_PER_PAIR = 632                        # bytes per listed pair (benchmarks/coag.py prints it)
@@ -131,9 +132,14 @@ class Scene:
             raise SceneError(f"{path}: is a folder, not a scene file (TOML)")
         if not os.path.exists(path):
             raise SceneError(f"{path}: no such scene file")
+        if not os.path.isfile(path):
+            raise SceneError(f"{path}: not a regular file (a device or a pipe); a scene is a TOML file")
         try:
             with open(path, "rb") as f:
-                raw = f.read()
+                raw = f.read(MAX_SCENE_BYTES + 1)
+            if len(raw) > MAX_SCENE_BYTES:
+                raise SceneError(f"{path}: larger than {MAX_SCENE_BYTES // 2 ** 20} MiB; a scene is a short TOML "
+                                 "file (particles in bulk go in an npz file it names)")
         except OSError as e:
             raise SceneError(f"{path}: cannot read ({e.strerror or e})") from None
         try:
@@ -141,6 +147,7 @@ class Scene:
         except UnicodeDecodeError as e:
             raise SceneError(f"{path}: not a UTF-8 text file (byte {e.start}: {raw[e.start:e.start + 1]!r}); "
                              f"a scene is TOML in UTF-8") from None
+        text = text.removeprefix("\ufeff")    # a byte-order mark some editors write: not part of the TOML
         if "\x00" in text:
             raise SceneError(f"{path}: holds NUL bytes (binary or UTF-16?); a scene is TOML in UTF-8")
         try:

@@ -106,7 +106,7 @@ def type_materials(meta):
 def import_run(src, out):
     """Turn the LAMMPS run in ``src`` into agglo's run outputs in ``out``; returns the summary dict."""
     from agglo.analysis import analyse
-    from agglo.io import folder_lock, write_json
+    from agglo.io import check_new_or_own, folder_lock, write_json
     from agglo.output import plots, write_h5, write_pvd, write_vtu
     mpath, dpath = os.path.join(src, META), os.path.join(src, DUMP)
     if not os.path.isfile(mpath):
@@ -115,9 +115,14 @@ def import_run(src, out):
         raise InputError(f"{src}: no {DUMP} (run the deck first: cd {src} && lmp -in in.agglo)")
     if os.path.exists(os.path.join(out, "summary.json")):
         raise InputError(f"--out {out}: already holds a run (summary.json); choose a new folder")
-    with open(mpath) as f:
-        meta = json.load(f)
-    frames = read_dump(dpath)
+    check_new_or_own(out)
+    try:
+        with open(mpath) as f:
+            meta = json.load(f)
+        frames = read_dump(dpath)
+    except (ValueError, KeyError, IndexError) as e:     # damaged: truncated, or not numbers where numbers go
+        raise InputError(f"{src}: {META} or {DUMP} is damaged ({type(e).__name__}: {str(e)[:80]}); rerun the "
+                         "deck to write them again") from None
     if not frames:
         raise InputError(f"{dpath}: no frames")
     missing = [c for c in DUMP_COLUMNS.split() if c not in frames[0][1]]

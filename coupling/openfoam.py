@@ -67,14 +67,19 @@ def read_run(run_dir):
     if not os.path.isfile(path):
         raise InputError(f"{run_dir}: no timeseries.h5 (run the scene with [output] hdf5 = true)")
     from agglo.output import read_h5
-    d = read_h5(path)
+    try:
+        d = read_h5(path)
+    except (OSError, KeyError, ValueError) as e:       # truncated, empty or not HDF5 (h5py raises OSError)
+        raise InputError(f"{path}: not a readable agglo time series ({type(e).__name__}); rerun the scene to "
+                         "write it again") from None
     frames = []
     for k in sorted(k for k in d if k.startswith("frame_")):
         fr = d[k]
         at = fr.pop("_attrs")
         missing = {"x", "v", "r"} - set(fr)
-        if missing:
-            raise InputError(f"{path}: {k} lacks the field(s) {sorted(missing)}")
+        if missing or not {"time", "step"} <= set(at):
+            missing = sorted(missing) + sorted({"time", "step"} - set(at))
+            raise InputError(f"{path}: {k} lacks the field(s) {missing}")
         frames.append(dict(fr, time=float(at["time"]), step=int(at["step"])))
     if not frames:
         raise InputError(f"{path}: no frames")

@@ -32,6 +32,7 @@ import math
 import os
 import re
 import sys
+import zipfile
 from time import perf_counter
 
 import numpy as np
@@ -263,6 +264,10 @@ def _track(x, v, cell, d, tau, t_end, dt, U, g, cf_ptr, cf_face, cf_sign, Cf, nf
 
 
 # ---------------------------------------------------------------------- API
+MAX_STEPS = 1e12         # more steps than this is a typing error (over a day a particle at 1e7 steps/s)
+MAX_GRAVITY = 1e8        # m/s^2 (1e7 g): beyond any centrifuge, so a larger value is a typing error
+
+
 def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gravity=(0.0, 0.0, 0.0),
           viscosity=1.81e-5, mean_free_path=66e-9, time=None, max_crossings=10000, fibre_radii=None):
     """Track particles (positions x, velocities v, diameters d) for t_end seconds. ``wall_materials``:
@@ -284,6 +289,12 @@ def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gra
         i = int(np.nonzero(bad)[0][0])
         raise InputError(f"particle {i}: diameter {float(d[i])!r} is outside the allowed range (0, inf) m")
     t_end = check_range("--time-end", t_end, 0.0, None, unit="s")
+    viscosity = check_range("--viscosity", viscosity, 0.0, None, unit="Pa s")
+    mean_free_path = check_range("--mean-free-path", mean_free_path, 0.0, None, lo_open=False, unit="m")
+    gravity = np.asarray(gravity, float)
+    if gravity.shape != (3,) or not np.isfinite(gravity).all() or np.abs(gravity).max() > MAX_GRAVITY:
+        raise InputError(f"--gravity {gravity.tolist()}: give three finite numbers of at most {MAX_GRAVITY:g} m/s^2 "
+                         "in size")
     cell = mesh.locate(x)
     if (cell < 0).any():
         i = int(np.nonzero(cell < 0)[0][0])
@@ -295,6 +306,9 @@ def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gra
         vmax = max(float(np.abs(U).max()), float(np.abs(v).max()), 1e-12)
         dt = 0.25 * float(mesh.h.min()) / vmax
     dt = check_range("--dt", dt, 0.0, None, unit="s")
+    if t_end / dt > MAX_STEPS:
+        raise InputError(f"--time-end {t_end:g} s at dt {dt:.3g} s is {t_end / dt:.3g} steps, more than {MAX_STEPS:g}: "
+                         "give a shorter --time-end or a longer --dt")
     names = [p[0] for p in mesh.patches]
     wm = wall_materials or {}
     unknown = set(wm) - set(names)
@@ -318,7 +332,7 @@ def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gra
     t0 = perf_counter()
     from agglo.kernels import load_module
     kernels = load_module(__name__)          # _track compiles in criteria.kernel: see load_module
-    kernels._track(x, v, cell, d, tau, float(t_end), float(dt), U, np.asarray(gravity, float), mesh.cf_ptr, mesh.cf_face, mesh.cf_sign, mesh.Cf, mesh.nf, mesh.other,
+    kernels._track(x, v, cell, d, tau, float(t_end), float(dt), U, gravity, mesh.cf_ptr, mesh.cf_face, mesh.cf_sign, mesh.Cf, mesh.nf, mesh.other,
            mesh.kind, wall_groups, wall_rc, coef, state, patch, ns, nr,
            int(max_crossings))
     t_track = perf_counter() - t0
@@ -434,11 +448,19 @@ def track_cli(a):
         raise InputError("track needs --particles P.npz and --time-end T")
     if not os.path.isfile(a.particles):
         raise InputError(f"--particles {a.particles!r} not found")
-    z = np.load(a.particles)
-    missing = {"x", "v", "d"} - set(z.files)
+    from agglo.io import check_new_or_own
+    from .openfoam import check_word
+    check_word("--cloud", a.cloud)
+    check_new_or_own(a.out)
+    try:
+        z = np.load(a.particles)
+        z = {k: z[k] for k in z.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
+        raise InputError(f"--particles {a.particles}: not a readable npz file ({type(e).__name__})") from None
+    missing = {"x", "v", "d"} - set(z)
     if missing:
         raise InputError(f"--particles {a.particles}: missing array(s) {sorted(missing)} (need x, v, d)")
-    rho, note = (a.rho, None) if a.rho else _case_density(a.case)
+    rho, note = (a.rho, None) if a.rho is not None else _case_density(a.case)
     mat = Material().with_(rho=rho)
     from criteria.formula import parse_fibre_radii
     res = track(a.case, z["x"], z["v"], z["d"], a.time_end, a.dt, material=mat, time=a.time,

@@ -77,8 +77,9 @@ def cmd_criterion(a):
 
 
 def cmd_criterion_report(a):
-    from agglo.io import folder_lock
+    from agglo.io import check_new_or_own, folder_lock
     from . import report
+    check_new_or_own(a.out)
     with folder_lock(a.out):
         vrows, sens, _, acc, orb = report.run(a.out, a.sweeps)
     print("V_CN against angle (DEM):")

@@ -358,12 +358,9 @@ class CriterionRun:
         return int(self.model.counts[C_INJECTED])
 
     def run(self):
-        from agglo.errors import InputError
-        from agglo.io import LOCK_NAME, folder_lock
+        from agglo.io import check_new_or_own, folder_lock
         from agglo.run import OWN_PART
-        if os.path.isdir(self.out) and os.listdir(self.out) and not os.path.exists(os.path.join(self.out, LOCK_NAME)):
-            raise InputError(f"--out {self.out} holds files agglo did not write (no {LOCK_NAME}); choose a new or "
-                             "empty folder: a run never writes among a user's files")
+        check_new_or_own(self.out)
         with folder_lock(self.out):
             for f in os.listdir(self.out):          # our own temporary files left by a killed run
                 if OWN_PART.match(f):

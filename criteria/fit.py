@@ -191,7 +191,11 @@ def usable(rows):
 def run_fit(folder="sweeps", n_fit=300, n_holdout=300, seed=1, scheduler=None, workers=None,
             out=None, progress=True):
     """The whole pipeline; returns the coefficient document (also written to ``out``)."""
+    from agglo.errors import InputError
     from agglo.io import write_json
+    if os.path.lexists(folder) and not os.path.isdir(folder):
+        raise InputError(f"--sweeps {folder}: not a folder (give the folder that holds, or will hold, the sweeps' "
+                         "results files)")
     t0 = time.perf_counter()
     sets = {}
     for name, kind, n, s in (("fit_vcn", "vcn", n_fit, seed), ("fit_impact", "impact", n_fit, seed + 1),

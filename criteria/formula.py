@@ -91,8 +91,10 @@ def parse_r2(text):
     except ValueError:
         raise InputError(f"r2 = {text!r}: give a radius in m, 'wall' or 'fibre:RC' (RC the fibre radius in m)") \
             from None
-    if not r > 0:
-        raise InputError(f"r2 = {text!r} is outside the allowed range {allowed_range(0, None, True, True, 'm')}; "
+    from agglo.materials import RANGES
+    lo, hi, lo_open, hi_open, unit = RANGES["radius"][:5]
+    if not (lo < r if lo_open else lo <= r) or not (r < hi if hi_open else r <= hi):
+        raise InputError(f"r2 = {text!r} is outside the allowed range {allowed_range(lo, hi, lo_open, hi_open, unit)}; "
                          "or give 'wall' or 'fibre:RC'")
     return r
 

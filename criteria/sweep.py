@@ -151,10 +151,28 @@ def run_point(point):
 
 
 def load(path):
+    """The records of results file ``path`` (JSON lines; none if it does not exist). A folder, an unreadable
+    file or a line that is not a sweep record is refused in one line."""
+    from agglo.errors import InputError
     if not os.path.exists(path):
         return []
-    with open(path) as f:
-        return [json.loads(line) for line in f if line.strip()]
+    if not os.path.isfile(path):
+        raise InputError(f"results {path}: not a file (give the path of a JSON-lines results file)")
+    rows = []
+    try:
+        with open(path) as f:
+            for k, line in enumerate(f, 1):
+                if line.strip():
+                    r = json.loads(line)
+                    if not isinstance(r, dict) or "key" not in r:
+                        raise ValueError("no 'key'")
+                    rows.append(r)
+    except OSError as e:
+        raise InputError(f"results {path}: cannot read it ({e.strerror or e})") from None
+    except (ValueError, UnicodeDecodeError):
+        raise InputError(f"results {path}: line {k} is not a sweep record (a JSON object with a 'key'); give a "
+                         "results file written by agglo sweep, or a new path") from None
+    return rows
 
 
 def _progress(done, total, t0, stream=sys.stderr):
@@ -174,17 +192,30 @@ def run(points, results, scheduler=None, workers=None, progress=True):
     ``workers=0`` runs in this process (no Dask). Returns all results of these points."""
     have = {r["key"]: r for r in load(results)}
     todo = [p for p in points if key(p) not in have]
+    from agglo.errors import InputError
+    client = cluster = None
     if todo and not (workers == 0 and scheduler is None):
         try:                             # before anything is created: a missing Dask leaves no empty results file
-            import dask.distributed  # noqa: F401
+            from dask.distributed import Client, LocalCluster
         except ImportError:
-            from agglo.errors import InputError
             raise InputError("the sweep runs on Dask, which is not installed: pip install 'agglo[sweep]', or give "
                              "--workers 0 to run the points in this process") from None
-    os.makedirs(os.path.dirname(os.path.abspath(results)), exist_ok=True)
+        if scheduler:
+            try:
+                client = Client(scheduler, timeout=30)
+            except (ValueError, OSError, TimeoutError) as e:
+                raise InputError(f"--scheduler {scheduler!r}: cannot connect ({type(e).__name__}: {str(e)[:80]}); "
+                                 "give the address of a running Dask scheduler, such as tcp://host:8786") from None
+    try:
+        os.makedirs(os.path.dirname(os.path.abspath(results)), exist_ok=True)
+        f = open(results, "a")
+    except OSError as e:
+        if client is not None:
+            client.close()
+        raise InputError(f"results {results}: cannot write it ({e.strerror or e})") from None
     t0 = time.perf_counter()
     done = 0
-    with open(results, "a") as f:
+    with f:
         def record(r):
             nonlocal done
             f.write(json.dumps(r) + "\n")
@@ -197,11 +228,8 @@ def run(points, results, scheduler=None, workers=None, progress=True):
             for p in todo:
                 record(run_point(p))
         elif todo:
-            from dask.distributed import Client, LocalCluster, as_completed
-            cluster = None
-            if scheduler:
-                client = Client(scheduler)
-            else:
+            from dask.distributed import as_completed
+            if client is None:
                 cluster = LocalCluster(n_workers=workers or os.cpu_count(), threads_per_worker=1,
                                        processes=True, dashboard_address=None)
                 client = Client(cluster)

@@ -241,11 +241,16 @@ def test_dry_restitution_is_stored_and_equal(tmp_path, monkeypatch):
 
 def test_history_path_must_be_a_file_in_an_existing_folder(tmp_path, capsys):
     from agglo.cli import main
-    for bad, needle in ((tmp_path, "this is a folder"), (tmp_path / "no" / "h.csv", "does not exist")):
+    mine = tmp_path / "mine.csv"
+    mine.write_text("my data\n")
+    (tmp_path / "afile").write_text("")
+    for bad, needle in ((tmp_path, "this is a folder"), (tmp_path / "no" / "h.csv", "is not a folder"),
+                        (tmp_path / "afile" / "h.csv", "afile is not a folder"), ("", "give a file path"),
+                        (mine, "the file exists; give a new path")):
         assert main(["collide", "--v", "0.3", "--history", str(bad)]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "--history" in err[0] and needle in err[0], err
-    assert not (tmp_path / "no").exists()
+    assert not (tmp_path / "no").exists() and mine.read_text() == "my data\n"
 
 
 def test_run_without_a_collector_reports_clusters_not_capture(tmp_path):

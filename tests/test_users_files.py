@@ -1,0 +1,169 @@
+"""What a new user's trial and an attack on the inputs found (December 2026): commands that wrote over or
+among a user's files, and inputs that ended in a traceback. Each is refused in one line (exit 2), with the
+user's files unchanged and nothing created."""
+import os
+import re
+import sys
+
+import numpy as np
+import pytest
+
+from agglo.cli import main
+from agglo.io import LOCK_NAME, check_new_or_own, folder_lock, own_lock
+from test_export_safety import _run, _tree
+
+
+def _refused(argv, capsys, pattern):
+    assert main([str(a) for a in argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("agglo: error:"), err
+    assert re.search(pattern, err[0]), err[0]
+
+
+def _users_folder(tmp_path, name):
+    d = tmp_path / "mine"
+    d.mkdir()
+    (d / name).write_text("my own\n")
+    return d
+
+
+@pytest.mark.parametrize("argv,name", [
+    (["study", "--angles", "10", "--out"], "vcn_vs_angle.csv"),
+    (["report", "stability", "--out"], "stability.md"),
+    (["criterion-report", "--out"], "summary.json"),
+])
+def test_a_report_never_writes_into_a_users_folder(tmp_path, capsys, argv, name):
+    d = _users_folder(tmp_path, name)
+    before = _tree(d)
+    _refused(argv + [d], capsys, r"holds files agglo did not write")
+    assert _tree(d) == before and not (d / LOCK_NAME).exists()
+
+
+def test_import_and_track_never_write_into_a_users_folder(tmp_path, capsys):
+    from coupling.lammps_import import DUMP, META
+    src = tmp_path / "lmp"
+    src.mkdir()
+    (src / META).write_text("{}")
+    (src / DUMP).write_text("")
+    d = _users_folder(tmp_path, "deposit.png")
+    before = _tree(d)
+    _refused(["import", "lammps", src, "--out", d], capsys, r"holds files agglo did not write")
+    np.savez(tmp_path / "p.npz", x=np.zeros((1, 3)), v=np.zeros((1, 3)), d=np.ones(1))
+    case = tmp_path / "case"
+    case.mkdir()
+    _refused(["track", case, "--particles", tmp_path / "p.npz", "--time-end", "1", "--out", d], capsys,
+             r"holds files agglo did not write")
+    assert _tree(d) == before and not (d / LOCK_NAME).exists()
+    # the cloud name is one word: no path out of the case
+    for bad in ("../../escaped", "a b"):
+        _refused(["track", case, "--particles", tmp_path / "p.npz", "--time-end", "1", "--out", tmp_path / "o",
+                  "--cloud", bad], capsys, r"--cloud .*give one word")
+    assert os.listdir(case) == [] and not (tmp_path / "o").exists() and not (tmp_path / "escaped").exists()
+    (tmp_path / "bad.npz").write_bytes(b"PK\x03\x04 truncated")
+    _refused(["track", case, "--particles", tmp_path / "bad.npz", "--time-end", "1", "--out", tmp_path / "o"], capsys,
+             r"not a readable npz file")
+
+
+def test_a_lock_file_agglo_did_not_write_is_never_written(tmp_path):
+    """A user's own file of the lock's name, or a link of that name, makes the folder refused: neither the
+    file nor the link's target is truncated."""
+    from agglo.errors import InputError
+    d = tmp_path / "notes"
+    d.mkdir()
+    (d / LOCK_NAME).write_text("my notes about this folder\n")
+    with pytest.raises(InputError, match="was not written by agglo"):
+        with folder_lock(d):
+            pass
+    assert (d / LOCK_NAME).read_text() == "my notes about this folder\n" and not own_lock(d)
+    (d / "data.csv").write_text("1,2\n")
+    with pytest.raises(InputError, match="holds files agglo did not write"):
+        check_new_or_own(d)
+    precious = tmp_path / "precious.txt"
+    precious.write_text("keep me\n")
+    s = tmp_path / "linked"
+    s.mkdir()
+    os.symlink(precious, s / LOCK_NAME)
+    with pytest.raises(InputError, match="was not written by agglo"):
+        with folder_lock(s):
+            pass
+    assert precious.read_text() == "keep me\n"
+    # agglo's own lock file (a pid) marks a folder agglo wrote: it is its own to write again
+    ok = tmp_path / "ours"
+    with folder_lock(ok):
+        (ok / "summary.json").write_text("{}")
+    assert own_lock(ok)
+    check_new_or_own(ok)
+    with folder_lock(ok):
+        pass
+
+
+def test_sweep_results_and_scheduler_refused_in_one_line(tmp_path, capsys):
+    res = tmp_path / "s.jsonl"
+    res.write_text('{"key": "a"}\nnot json\n')
+    _refused(["sweep", "--n", "1", "--workers", "0", "--results", res], capsys, r"line 2 is not a sweep record")
+    res.write_text('{"a": 1}\n')
+    _refused(["sweep", "--n", "1", "--workers", "0", "--results", res], capsys, r"line 1 is not a sweep record")
+    _refused(["sweep", "--n", "1", "--workers", "0", "--results", tmp_path], capsys, r"not a file")
+    pytest.importorskip("dask.distributed")
+    new = tmp_path / "new.jsonl"
+    _refused(["sweep", "--n", "1", "--scheduler", "bogus:::", "--results", new], capsys,
+             r"--scheduler 'bogus:::': cannot connect")
+    assert not new.exists()
+    _refused(["fit", "--sweeps", res, "--out", tmp_path / "c.json", "--workers", "0", "--n-fit", "10",
+              "--n-holdout", "10"], capsys, r"--sweeps .*not a folder")
+    assert not (tmp_path / "c.json").exists()
+
+
+def test_damaged_inputs_of_the_exports_and_imports_refused(tmp_path, capsys):
+    run = _run(tmp_path)
+    for junk in (b"", b"not hdf5 at all", (run / "timeseries.h5").read_bytes()[:300]):
+        (run / "timeseries.h5").write_bytes(junk)
+        _refused(["export", "openfoam", run, "--case", tmp_path / "view", "--cloud", "demCloud", "--view"], capsys,
+                 r"not a readable agglo time series")
+    assert not (tmp_path / "view").exists()
+    from coupling.lammps_import import DUMP, META
+    src = tmp_path / "lmp"
+    src.mkdir()
+    (src / META).write_text("{}")
+    for junk in ("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n2\nITEM: ATOMS id x\n1 abc\n",
+                 "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n5\nITEM: ATOMS id x\n1 0.0\n"):
+        (src / DUMP).write_text(junk)
+        _refused(["import", "lammps", src, "--out", tmp_path / "imp"], capsys, r"is damaged")
+    assert not (tmp_path / "imp").exists()
+
+
+def test_inputs_that_ended_in_a_traceback(tmp_path, capsys):
+    _refused(["study", "--angles", "abc", "--out", tmp_path / "s"], capsys, r"--angles 'abc': give comma-separated")
+    _refused(["study", "--angles", "1,,2", "--out", tmp_path / "s"], capsys, r"--angles '1,,2'")
+    assert not (tmp_path / "s").exists()
+    if os.path.exists("/dev/zero"):
+        _refused(["run", "/dev/zero", "--out", tmp_path / "z"], capsys, r"not a regular file")
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    _refused(["run", fifo, "--out", tmp_path / "z"], capsys, r"not a regular file")
+    assert not (tmp_path / "z").exists()
+
+
+def test_a_scene_with_a_byte_order_mark_is_read():
+    from agglo.scene import Scene
+    import tempfile
+    text = open("examples/coagulation_box.toml", encoding="utf-8").read()
+    with tempfile.TemporaryDirectory() as d:
+        p = os.path.join(d, "bom.toml")
+        open(p, "w", encoding="utf-8-sig").write(text)
+        for f in ("coag_init.npz",):
+            if os.path.exists(os.path.join("examples", f)):
+                os.symlink(os.path.abspath(os.path.join("examples", f)), os.path.join(d, f))
+        assert Scene.load(p).name == Scene.load("examples/coagulation_box.toml").name
+
+
+def test_a_run_that_blows_up_ends_in_one_line(tmp_path, capsys, monkeypatch):
+    """The engine's own check (bonded pairs lost from the neighbour list, what a far too large body force
+    gives) ends the run with one line naming the step, not a traceback."""
+    import agglo.engine
+    def run(self, n):
+        raise RuntimeError("3 bonded pairs fell out of the neighbour list (cutoff too short)")
+    monkeypatch.setattr(agglo.engine.System, "run", run)
+    _refused(["run", "examples/plate_deposition.toml", "--out", tmp_path / "o", "--quiet"], capsys,
+             r"the run went unstable at step \d+ \(3 bonded pairs fell out")
+    assert sys.modules["agglo.engine"].System.run is run
