@@ -173,7 +173,7 @@ def cmd_run(a):
     try:
         r = Runner(sc, a.out, resume=a.resume, progress=not a.quiet)
     except ValueError as e:
-        raise InputError(f"{a.scene}: {e}") from None
+        raise InputError(str(e) if str(e).startswith(f"{a.scene}:") else f"{a.scene}: {e}") from None
     if not a.quiet:
         rep = r.report
         print(f"scene {rep['scene']}: dt = {rep['dt']:.3e} s ({rep['dt_from']}); models {rep['models']}; "

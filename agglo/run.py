@@ -330,6 +330,8 @@ class Runner:
         meta = dict(st.get("_attrs", {})) if isinstance(st, dict) else {}
         if not meta:
             self._refuse(path, "not an agglo checkpoint (no state group with its attributes)")
+        if meta.get("model") == "criterion":
+            self._refuse(path, "written by the criterion collision model (resume it with --collisions criterion)")
         version = _canon(meta.get("version"))
         if version != CHECKPOINT_VERSION:
             self._refuse(path, f"format version {version!r}; this agglo reads version {CHECKPOINT_VERSION} "

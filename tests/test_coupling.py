@@ -341,3 +341,25 @@ def test_tracker_fibre_patch_decides_with_the_fibre_criterion(tmp_path):
         assert res["patches"]["ymin"]["stick"] == int(want.sum())
     with pytest.raises(Exception, match="not wall patches"):
         track(case, x, vel, np.full(n, d), 2e-3, 1e-5, material=m, fibre_radii={"ymax": rc})
+
+
+def test_track_refuses_bad_gas_values_gravity_and_endless_runs(tmp_path, capsys):
+    """The tracker's physical inputs are checked before it tracks: one line naming the value and its range."""
+    from coupling import cases
+    from coupling.cases import channel_flow
+    f = cases.CHANNEL
+    case = str(tmp_path / "c")
+    cases.impact_box(case, (0, 0, 0), (f["L"], f["H"], f["Z"]), (6, 4, 4), walls=("ymin",), U=channel_flow)
+    x = np.array([[1e-3, 1e-3, 1e-3]])
+    np.savez(tmp_path / "p.npz", x=x, v=channel_flow(x), d=np.full(1, 5e-6))
+    base = ["track", case, "--particles", str(tmp_path / "p.npz"), "--out", str(tmp_path / "o")]
+    for extra, needle in ((["--viscosity", "-1"], r"--viscosity = -1.0 is outside the allowed range \(0, inf\)"),
+                          (["--viscosity", "nan"], r"--viscosity = nan must be a finite number"),
+                          (["--mean-free-path", "-1"], r"--mean-free-path = -1.0 is outside the allowed range \[0,"),
+                          (["--gravity", "nan,0,0"], r"--gravity \[nan, 0.0, 0.0\]: give three finite numbers"),
+                          (["--gravity", "1e308,0,0"], r"--gravity .*at most 1e\+08 m/s\^2"),
+                          (["--rho", "0"], r"rho = 0.0 is outside the allowed range \[1, 100000\] kg/m\^3"),
+                          (["--time-end", "1e308"], r"steps, more than 1e\+12")):
+        argv = base + (["--time-end", "1e-3"] if "--time-end" not in extra else []) + extra
+        _bad(argv, capsys, needle)
+    assert not (tmp_path / "o").exists()

@@ -167,3 +167,26 @@ def test_a_run_that_blows_up_ends_in_one_line(tmp_path, capsys, monkeypatch):
     _refused(["run", "examples/plate_deposition.toml", "--out", tmp_path / "o", "--quiet"], capsys,
              r"the run went unstable at step \d+ \(3 bonded pairs fell out")
     assert sys.modules["agglo.engine"].System.run is run
+
+
+def test_resuming_the_other_models_checkpoint_says_which_model(tmp_path, capsys):
+    from agglo.output import write_h5
+    out = tmp_path / "o"
+    out.mkdir()
+    write_h5(out / "checkpoint.h5", {"state": dict(x=np.zeros(1), _attrs=dict(version=1, model="criterion"))})
+    _refused(["run", "examples/coagulation_box.toml", "--out", out, "--resume"], capsys,
+             r"written by the criterion collision model \(resume it with --collisions criterion\)")
+
+
+def test_a_scene_error_names_its_file_once(tmp_path, capsys):
+    """A time step longer than the contact period is found when the run is set up: one line, the scene's
+    path once."""
+    import shutil
+    text = open("examples/coagulation_box.toml").read()
+    p = tmp_path / "s.toml"
+    p.write_text(text.replace("dt = 1e-9", "dt = 1e-3", 1))
+    shutil.copy("examples/coag_init.npz", tmp_path / "coag_init.npz")
+    assert main(["run", str(p), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "longer than the fastest contact period" in err and \
+        err.count(str(p)) == 1, err
