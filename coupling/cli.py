@@ -38,6 +38,9 @@ def cmd_import(a):
 def cmd_plugin(a):
     from . import plugin
     if a.action == "build":
+        if a.case:
+            raise InputError(f"openfoam-plugin build takes no CASE (got {a.case!r}); configure a case with "
+                             "openfoam-plugin configure CASE")
         try:
             lib = plugin.build()
         except RuntimeError as e:
@@ -47,13 +50,15 @@ def cmd_plugin(a):
         return
     if not a.case:
         raise InputError("openfoam-plugin configure needs CASE")
-    lib = a.lib or plugin.build()
+    from criteria.formula import check_fibre_radius, parse_fibre_radii
     mat, wall = materials_from_args(a, ("particle", "wall"))   # unset wall values: the particle's
     given = {k: v is not None for k, v in material_values(a, "particle").items()}
-    from criteria.formula import parse_fibre_radii
+    radii = parse_fibre_radii(a.fibre_radius)
+    for w, rc in radii.items():         # every value checked before the library is built (a minute)
+        check_fibre_radius(f"--fibre-radius {w}={rc!r}", rc)
+    lib = a.lib or plugin.build()
     print(plugin.configure(a.case, lib, cloud=a.cloud, material=mat, wall_materials=wall,
-                           log_impacts=a.log_impacts, material_given=given,
-                           fibre_radii=parse_fibre_radii(a.fibre_radius)))
+                           log_impacts=a.log_impacts, material_given=given, fibre_radii=radii))
 
 
 def cmd_track(a):

@@ -190,3 +190,27 @@ def test_a_scene_error_names_its_file_once(tmp_path, capsys):
     err = capsys.readouterr().err
     assert len(err.splitlines()) == 1 and "longer than the fastest contact period" in err and \
         err.count(str(p)) == 1, err
+
+
+def test_plugin_options_checked_before_the_library_is_built(tmp_path, capsys, monkeypatch):
+    import coupling.plugin as plugin
+
+    def no_build():
+        raise AssertionError("built before the options were checked")
+    monkeypatch.setattr(plugin, "build", no_build)
+    _refused(["openfoam-plugin", "configure", tmp_path, "--fibre-radius", "fibre=0"], capsys,
+             r"--fibre-radius fibre=0.0: the fibre radius is outside the allowed range")
+    _refused(["openfoam-plugin", "build", "extra"], capsys, r"build takes no CASE")
+
+
+def test_a_spin_faster_than_any_impact_is_refused(capsys):
+    """|omega| r above the largest impact speed (1000 m/s) is refused by collide and critical; a fast but
+    representable spin (surface speed 0.25 m/s) runs."""
+    import agglo
+    from agglo.errors import InputError
+    with pytest.raises(InputError, match=r"omega1 = .*surface speed \|omega\| r = 2.5e\+03 m/s is above"):
+        agglo.collide(v=0.1, omega1=(0.0, 0.0, 1e9))
+    with pytest.raises(InputError, match=r"omega2 = "):
+        agglo.collide(v=0.1, omega2=(1e308, 0.0, 0.0))
+    assert agglo.collide(v=0.1, omega1=(0.0, 0.0, 1e5)).steps > 0
+    _refused(["critical", "--omega1", "1e308,0,0", "--rtol", "0.5"], capsys, r"omega1 = .* is above the allowed")
