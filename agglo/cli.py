@@ -187,14 +187,8 @@ def cmd_run(a):
     E = s["energy"]
     print(f"stopped by {s['stopped_by']} at t = {s['time_s']:.4e} s after {s['steps']} steps "
           f"({s['wall_time_s']:.1f} s wall)")
-    if s["capture_efficiency"] is None:               # no collector (coagulation): what grew, not a capture
-        from .output import cluster_stats
-        clusters, n_agg, mean, largest = cluster_stats(s["agglomerate_size_distribution"])
-        grown = f"{n_agg} agglomerates of >= 2 (mean size {mean:.2f}, largest {largest})" if n_agg else "none of >= 2"
-        made = f"{s['particles_alive']} particles in {clusters} clusters: {grown}"
-    else:
-        made = f"deposited {s['deposited']} (capture efficiency {round(s['capture_efficiency'], 4)})"
-    print(f"injected {s['particles_injected']}, {made}, "
+    from .output import outcome_phrase
+    print(f"injected {s['particles_injected']}, {outcome_phrase(s)}, "
           f"escaped {s['escaped']}, contacts {s['contacts']}, mean coordination {s['mean_coordination']:.2f}")
     print(f"energy closure error {E['closure_error']:.2e} (of max(KE0, body-force work)); "
           f"outputs in {os.path.abspath(a.out)}: frames.pvd, timeseries.h5, summary.json"

@@ -87,6 +87,17 @@ def cluster_stats(size_distribution):
     return sum(sizes.values()), n_agg, mean, max(sizes, default=0)
 
 
+def outcome_phrase(summary):
+    """What a run made, as its console summary says it: the deposit and capture efficiency when the scene has a
+    collector, else (coagulation: capture_efficiency None) the clusters and agglomerates that grew."""
+    s = summary
+    if s["capture_efficiency"] is not None:
+        return f"deposited {s['deposited']} (capture efficiency {round(s['capture_efficiency'], 4)})"
+    clusters, n_agg, mean, largest = cluster_stats(s["agglomerate_size_distribution"])
+    grown = f"{n_agg} agglomerates of >= 2 (mean size {mean:.2f}, largest {largest})" if n_agg else "none of >= 2"
+    return f"{s['particles_alive']} particles in {clusters} clusters: {grown}"
+
+
 def caption(stats, collector):
     """Title of the particle panel: the capture when the scene has a collector (a wall), else what a
     coagulation scene makes: how many agglomerates, their mean and largest size."""

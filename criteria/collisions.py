@@ -571,16 +571,10 @@ def run_cli(scene, args):
         print(json.dumps(s, indent=2, default=str))
         return
     ev = s["events"]
-    ce = s["capture_efficiency"]
     print(f"stopped by {s['stopped_by']} at t = {s['time_s']:.4e} s after {s['steps']} steps "
           f"({s['wall_time_s']:.1f} s wall)")
-    if ce is None:                        # no collector (coagulation): what grew, as the DEM's run prints it
-        from agglo.output import cluster_stats
-        clusters, n_agg, mean, largest = cluster_stats(s["agglomerate_size_distribution"])
-        grown = f"{n_agg} agglomerates of >= 2 (mean size {mean:.2f}, largest {largest})" if n_agg else "none of >= 2"
-        made = f"{s['particles_alive']} particles in {clusters} clusters: {grown}; merges {ev['merges']}"
-    else:
-        made = f"deposited {s['deposited']} (capture efficiency {round(ce, 4)})"
+    from agglo.output import outcome_phrase
+    made = outcome_phrase(s) + (f"; merges {ev['merges']}" if s["capture_efficiency"] is None else "")
     print(f"injected {s['particles_injected']}, {made}, escaped {s['escaped']}, rebounds {ev['rebounds']}, "
           f"blocked injections {ev['blocked_injections']}, mean coordination {s['mean_coordination']:.2f}")
     print(f"outputs in {os.path.abspath(args.out)}: frames.pvd, "

@@ -4,6 +4,7 @@ Geometry (touch points, normals, times) is solved in the tests with numpy; the o
 speeds are the public criterion (criteria.outcome), which the model must reproduce exactly.
 """
 import pathlib
+import re
 import subprocess
 import sys
 
@@ -481,6 +482,9 @@ def test_coagulation_box_cli_kill_and_resume_is_bit_for_bit(tmp_path):
     path.write_text(tomli_w.dumps(coag_scene(steps=120000, checkpoint_every=20000, every=10000)))
     full = run_cli("run", str(path), "--collisions", "criterion", "--out", str(tmp_path / "full"), "--quiet")
     assert full.returncode == 0, full.stderr
+    # no collector: the summary line says what grew (as the DEM's does), not a capture efficiency of None
+    assert re.search(r"particles in \d+ clusters: .*; merges \d+", full.stdout) and "None" not in full.stdout, \
+        full.stdout
     killer = tmp_path / "killer.py"
     killer.write_text(
         "import os, signal, sys\n"
