@@ -2,7 +2,6 @@
 among a user's files, and inputs that ended in a traceback. Each is refused in one line (exit 2), with the
 user's files unchanged and nothing created."""
 import os
-import re
 import sys
 
 import numpy as np
@@ -10,14 +9,7 @@ import pytest
 
 from agglo.cli import main
 from agglo.io import LOCK_NAME, check_new_or_own, folder_lock, own_lock
-from test_export_safety import _run, _tree
-
-
-def _refused(argv, capsys, pattern):
-    assert main([str(a) for a in argv]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("agglo: error:"), err
-    assert re.search(pattern, err[0]), err[0]
+from test_export_safety import _refused, _run, _tree
 
 
 def _users_folder(tmp_path, name):
