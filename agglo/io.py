@@ -8,10 +8,10 @@
 * :func:`check_new_or_own` -- a command that writes files of fixed names into a folder refuses one that
   holds files but no lock file of agglo's: it never writes among (or over) a user's own files.
 """
-import re
 import errno
 import json
 import os
+import re
 import stat
 import tempfile
 from contextlib import contextmanager
