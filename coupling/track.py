@@ -453,7 +453,9 @@ def track_cli(a):
     check_word("--cloud", a.cloud)
     check_new_or_own(a.out)
     try:
-        z = np.load(a.particles)
+        z = np.load(a.particles)          # (no pickles: allow_pickle is off)
+        if not hasattr(z, "files"):
+            raise ValueError("an .npy array, not an npz archive")
         z = {k: z[k] for k in z.files}
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
         raise InputError(f"--particles {a.particles}: not a readable npz file ({type(e).__name__})") from None

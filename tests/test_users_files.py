@@ -52,8 +52,10 @@ def test_import_and_track_never_write_into_a_users_folder(tmp_path, capsys):
                   "--cloud", bad], capsys, r"--cloud .*give one word")
     assert os.listdir(case) == [] and not (tmp_path / "o").exists() and not (tmp_path / "escaped").exists()
     (tmp_path / "bad.npz").write_bytes(b"PK\x03\x04 truncated")
-    _refused(["track", case, "--particles", tmp_path / "bad.npz", "--time-end", "1", "--out", tmp_path / "o"], capsys,
-             r"not a readable npz file")
+    np.save(tmp_path / "array.npy", np.zeros(3))
+    for bad in ("bad.npz", "array.npy"):
+        _refused(["track", case, "--particles", tmp_path / bad, "--time-end", "1", "--out", tmp_path / "o"], capsys,
+                 r"not a readable npz file")
 
 
 def test_a_lock_file_agglo_did_not_write_is_never_written(tmp_path):
