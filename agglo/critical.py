@@ -57,8 +57,9 @@ def critical_velocity(r1=2.5e-6, r2=2.5e-6, theta=0.0, rtol=1e-3, material=None,
     """V_C at one impact angle (degrees) to relative tolerance ``rtol``; see the module docstring.
     ``setup`` (an :class:`agglo.pair.PairSetup`) replaces the pair/material/model arguments."""
     t0 = time.perf_counter()
-    rtol = check_range("rtol", rtol, 1e-9, 0.5, lo_open=False, hi_open=False, why="a bisection in log speed: below 1e-9 the bracket reaches float resolution, above 0.5 the "
-                       "midpoint is no estimate")
+    rtol = check_range("rtol", rtol, 1e-9, 0.5, lo_open=False, hi_open=False,
+                       why="a bisection in log speed: below 1e-9 the bracket reaches float resolution, above 0.5 "
+                           "the midpoint is no estimate")
     theta = check_range("theta", theta, 0.0, 90.0, lo_open=False, unit="degrees")
     s = setup or PairSetup.make(r1, r2, material, material2, wall_material, break_at, damping_mass, damping,
                                 sliding, rolling, twisting)

@@ -91,12 +91,12 @@ def parse_r2(text):
     except ValueError:
         raise InputError(f"r2 = {text!r}: give a radius in m, 'wall' or 'fibre:RC' (RC the fibre radius in m)") \
             from None
+    from agglo.errors import check_range
     from agglo.materials import RANGES
-    lo, hi, lo_open, hi_open, unit = RANGES["radius"][:5]
-    if not (lo < r if lo_open else lo <= r) or not (r < hi if hi_open else r <= hi):
-        raise InputError(f"r2 = {text!r} is outside the allowed range {allowed_range(lo, hi, lo_open, hi_open, unit)}; "
-                         "or give 'wall' or 'fibre:RC'")
-    return r
+    try:                                 # the sphere radii the model represents, as agglo.materials.check_radius
+        return check_range("r2", r, *RANGES["radius"][:5])
+    except InputError as e:
+        raise InputError(f"{e}; or give 'wall' or 'fibre:RC'") from None
 
 
 def body2(r2):

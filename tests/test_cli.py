@@ -162,6 +162,8 @@ def test_critical_reports_its_scan_and_the_intervals_agree_with_it(capsys):
     assert all(inside(v) == stuck for v, stuck in r.scan)
     assert r.scan[0][1] and r.stick_intervals[0][0] == r.scan[0][0]
     assert r.bracket[0] < r.v_c < r.bracket[1] and not inside(r.bracket[1])
+    for v, stuck in (r.scan[0], r.scan[-1]):  # the reported outcomes are those of the collisions themselves
+        assert (agglo.collide(v=v, theta=60).outcome == "stick") == stuck
     assert main(["critical", "--theta", "60", "--rtol", "1e-2"]) == 0
     assert "(the slowest sticks: slower impacts were not scanned)" in capsys.readouterr().out
 

@@ -226,7 +226,8 @@ def test_fibre_parse_and_orbital_limit():
     assert parse_r2("fibre:5e-6") == criteria.Fibre(5e-6) == parse_r2(" FIBER:5e-6 ")
     from agglo.errors import InputError
     for bad in ("-1", "0", "0.02"):      # the range agglo.materials.RANGES['radius'] enforces, stated as such
-        with pytest.raises(InputError, match=rf"^r2 = '{bad}' is outside the allowed range \[1e-09, 0.01\] m; or give"):
+        with pytest.raises(InputError, match=rf"^r2 = {float(bad)!r} is outside the allowed range \[1e-09, 0.01\] m; "
+                                             "or give 'wall' or 'fibre:RC'$"):
             parse_r2(bad)
     with pytest.raises(InputError, match=r"^r2 = 'fibre:nan': the fibre radius is outside the allowed range"):
         parse_r2("fibre:nan")

@@ -2,7 +2,6 @@
 among a user's files, and inputs that ended in a traceback. Each is refused in one line (exit 2), with the
 user's files unchanged and nothing created."""
 import os
-import sys
 
 import numpy as np
 import pytest
@@ -138,17 +137,16 @@ def test_inputs_that_ended_in_a_traceback(tmp_path, capsys):
     assert not (tmp_path / "z").exists()
 
 
-def test_a_scene_with_a_byte_order_mark_is_read():
+def test_a_scene_with_a_byte_order_mark_is_read(tmp_path):
+    """The same scene with a UTF-8 byte-order mark (some editors write one) reads as without it."""
+    import shutil
     from agglo.scene import Scene
-    import tempfile
-    text = open("examples/coagulation_box.toml", encoding="utf-8").read()
-    with tempfile.TemporaryDirectory() as d:
-        p = os.path.join(d, "bom.toml")
-        open(p, "w", encoding="utf-8-sig").write(text)
-        for f in ("coag_init.npz",):
-            if os.path.exists(os.path.join("examples", f)):
-                os.symlink(os.path.abspath(os.path.join("examples", f)), os.path.join(d, f))
-        assert Scene.load(p).name == Scene.load("examples/coagulation_box.toml").name
+    p = tmp_path / "bom.toml"
+    p.write_text(open("examples/coagulation_box.toml", encoding="utf-8").read(), encoding="utf-8-sig")
+    assert p.read_bytes().startswith(b"\xef\xbb\xbf")
+    shutil.copy("examples/coag_init.npz", tmp_path / "coag_init.npz")
+    a, b = Scene.load(p), Scene.load("examples/coagulation_box.toml")
+    assert a.name == b.name and a.dt == b.dt
 
 
 def test_a_run_that_blows_up_ends_in_one_line(tmp_path, capsys, monkeypatch):
@@ -160,7 +158,6 @@ def test_a_run_that_blows_up_ends_in_one_line(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(agglo.engine.System, "run", run)
     _refused(["run", "examples/plate_deposition.toml", "--out", tmp_path / "o", "--quiet"], capsys,
              r"the run went unstable at step \d+ \(3 bonded pairs fell out")
-    assert sys.modules["agglo.engine"].System.run is run
 
 
 def test_resuming_the_other_models_checkpoint_says_which_model(tmp_path, capsys):
