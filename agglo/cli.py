@@ -22,8 +22,10 @@ import os
 import sys
 
 from .cliargs import Parser, add_material_flags, add_subcommands, materials_from_args, onoff, whole, \
-    radius_or_wall, real, vec3
+    quantity, radius_or_wall, real_in, vec3
 from .errors import InputError
+
+RTOL_RANGE = "[1e-09, 0.5]"     # the bisection's tolerance, enforced by agglo.critical.critical_velocity (tested)
 
 # subcommand -> the module that defines it (its SUBCOMMANDS table); also the order of `agglo --help`
 COMMANDS = {"collide": "agglo.cli", "critical": "agglo.cli", "study": "agglo.cli", "run": "agglo.cli",
@@ -35,15 +37,17 @@ COMMANDS = {"collide": "agglo.cli", "critical": "agglo.cli", "study": "agglo.cli
 
 def _add_pair_args(p, single_speed=True):
     g = p.add_argument_group("pair")
-    g.add_argument("--r1", type=real, default=2.5e-6, help="radius of particle 1 [m] (default 2.5e-6)")
+    g.add_argument("--r1", type=quantity("radius"), default=2.5e-6,
+                   help="radius of particle 1 [m] (default 2.5e-6)")
     g.add_argument("--r2", type=radius_or_wall, default=2.5e-6,
                    help="radius of particle 2 [m], 'wall', or 'fibre:RC' (a fibre of radius RC, impacts normal to "
                         "its axis; its material: the --wall-* flags) (default 2.5e-6)")
     if single_speed:
-        g.add_argument("--v", type=real, default=0.1, help="impact speed [m/s] (default 0.1)")
-    g.add_argument("--theta", type=real, default=None,
+        g.add_argument("--v", type=quantity("speed"), default=0.1, help="impact speed [m/s] (default 0.1)")
+    g.add_argument("--theta", type=real_in("[0, 90) degrees"), default=None,
                    help="impact angle [deg] from the line of centres, in [0, 90) (default 0)")
-    g.add_argument("--b", type=real, help="impact parameter [m] instead of --theta (sphere pairs; not with --theta)")
+    g.add_argument("--b", type=real_in("[0, r1 + r2) m"),
+                   help="impact parameter [m] instead of --theta (sphere pairs; not with --theta)")
     g.add_argument("--omega1", type=vec3, help="initial spin of particle 1 [rad/s] as wx,wy,wz "
                    "(x: line of centres, y: tangential impact velocity)")
     g.add_argument("--omega2", type=vec3, help="initial spin of particle 2 [rad/s] as wx,wy,wz")
@@ -55,7 +59,8 @@ def _add_pair_args(p, single_speed=True):
                    help="mass in eta_N = alpha sqrt(m k_N): m* (seed, default) or particle mass (2 m*)")
     for slot in ("damping", "sliding", "rolling", "twisting"):
         c.add_argument(f"--{slot}", type=onoff, default=True, metavar="on|off", help=f"{slot} (default on)")
-    c.add_argument("--dt", type=real, help="force a time step [s] (default: from the contact physics)")
+    c.add_argument("--dt", type=real_in("(0, a quarter of the fastest contact period] s"),
+                   help="force a time step [s] (default: from the contact physics)")
     c.add_argument("--steps-per-period", type=whole(4), default=None,    # agglo.pair.MIN_STEPS_PER_PERIOD (tested)
                    help="steps per fastest contact oscillation period when dt is automatic (default 100)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
@@ -296,14 +301,15 @@ def _fill_collide(c):
 
 def _fill_critical(k):
     _add_pair_args(k, single_speed=False)
-    k.add_argument("--rtol", type=real, default=1e-3, help="relative tolerance of the bisection (default 1e-3)")
+    k.add_argument("--rtol", type=real_in(RTOL_RANGE), default=1e-3,
+                   help="relative tolerance of the bisection (default 1e-3)")
     k.set_defaults(func=cmd_critical)
 
 
 def _fill_study(st):
     st.add_argument("--out", default="study_out", help="output folder (default ./study_out)")
     st.add_argument("--angles", help="comma-separated impact angles in degrees")
-    st.add_argument("--rtol", type=real, default=1e-3, help="relative tolerance (default 1e-3)")
+    st.add_argument("--rtol", type=real_in(RTOL_RANGE), default=1e-3, help="relative tolerance (default 1e-3)")
     st.set_defaults(func=cmd_study)
 
 

@@ -65,6 +65,28 @@ def real(s):
         raise argparse.ArgumentTypeError(f"{s!r} is not a number") from None
 
 
+def real_in(allowed):
+    """The argparse type of a real flag whose range, enforced by the API, reads ``allowed`` (as
+    agglo.errors.allowed_range writes it): a non-number is refused naming the range,
+    ``argument --v: 'x' is not a number; the allowed range is [1e-06, 1000] m/s``."""
+    def parse(s):
+        try:
+            return float(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{s!r} is not a number; the allowed range is {allowed}") from None
+    parse.__name__ = "number"
+    return parse
+
+
+def quantity(kind):
+    """``real_in`` for a quantity of agglo.materials.RANGES (a material field, 'radius', 'speed')."""
+    from .errors import allowed_range
+    from .materials import RANGES
+    lo, hi, lo_open, hi_open, unit, _ = RANGES[kind]
+    zero = " or exactly 0" if kind in ("gamma", "mu") else ""   # (agglo.materials.check_quantity)
+    return real_in(allowed_range(lo, hi, lo_open, hi_open, unit) + zero)
+
+
 def vec3(s):
     """Three comma-separated numbers ``x,y,z``."""
     parts = s.split(",")
@@ -126,7 +148,7 @@ def add_material_flags(p, bodies=("particle", "particle2", "wall")):
         pre, suf, title = BODIES[body]
         g = p.add_argument_group(title)
         for key, what in MATERIAL_FLAGS:
-            g.add_argument(f"--{pre}{key}{suf}", type=real, metavar="X", help=what)
+            g.add_argument(f"--{pre}{key}{suf}", type=quantity(key.replace("-", "_")), metavar="X", help=what)
 
 
 def material_values(a, body):

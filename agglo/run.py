@@ -38,7 +38,9 @@ import numpy as np
 from .engine import VIEWS
 from .errors import InputError
 from .io import check_new_or_own, folder_lock, write_json
+from .materials import RANGES
 from .output import plots, read_h5, write_h5, write_pvd, write_vtu
+from .scene import SPEED_MAX, magnitudes
 from .state import CHECKPOINT_FIELDS, Particles, Tallies
 
 CHECK = 200
@@ -459,7 +461,7 @@ def check_state(s, scene, st, meta, total):
         tm, ke0, skin = float(meta["time"]), float(meta["ke0"]), float(meta["skin"])
         n_src = json.loads(meta["n_src"])
         frames = json.loads(meta["frames"])
-        int(meta["rebuilds"]), int(meta["escaped"])
+        rebuilds, escaped = int(meta["rebuilds"]), int(meta["escaped"])
     except (KeyError, ValueError, TypeError) as e:
         return f"missing or unreadable counter ({type(e).__name__}: {e})"
     if not isinstance(step, (int, np.integer)) or not isinstance(count, (int, np.integer)):
@@ -501,9 +503,23 @@ def check_state(s, scene, st, meta, total):
         return f"count {count} is not the {n0} initial plus {sum(n_src)} injected particles"
     if not isinstance(frames, list):
         return "frames is not a list"
+    if rebuilds < 0 or not 0 <= escaped <= count - int(alive.sum()):
+        return (f"counters rebuilds {rebuilds} and escaped {escaped} must be >= 0, escaped at most the "
+                f"{count - int(alive.sum())} particles gone")
     r, invm, invI, mat = st["r"], st["invm"], st["invI"], st["mat"]
     if np.any(r[alive] <= 0) or np.any(invm[alive] <= 0) or np.any(invI[alive] <= 0):
         return "a live particle has a non-positive radius or mass"
+    lo_r, hi_r = RANGES["radius"][:2]
+    if np.any((r[alive] < lo_r) | (r[alive] > hi_r)):
+        return f"a live particle's radius is outside [{lo_r:g}, {hi_r:g}] m"
+    v, x = np.asarray(st["v"]), np.asarray(st["x"])
+    vmax = float(magnitudes(v[alive]).max()) if alive.any() else 0.0
+    if vmax > SPEED_MAX:
+        return f"a live particle moves at {vmax:.3g} m/s, above the {SPEED_MAX:g} m/s the contact model takes"
+    # every particle starts in the domain and moves at most SPEED_MAX: none can be farther out than that
+    reach = SPEED_MAX * tm + 2.0 * hi_r
+    if alive.any() and np.any((x[alive] < s.lo - reach) | (x[alive] > s.hi + reach)):
+        return f"a live particle lies farther outside the domain than {SPEED_MAX:g} m/s for {tm:.3g} s takes it"
     if np.any((mat[alive] < 0) | (mat[alive] >= len(scene.materials))):
         return "a live particle has an undefined material"
     pairs = st["pairs"]

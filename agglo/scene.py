@@ -63,11 +63,13 @@ import sys
 import numpy as np
 
 from .errors import InputError, allowed_range
+from .materials import RANGES
 
 COLLISION_MODELS = ("dem", "criterion")
 AXES = {"x": 0, "y": 1, "z": 2}
 RADIUS_MIN, RADIUS_MAX = 1e-9, 1e-2          # m
 GSD_MAX = 10.0
+SPEED_MAX = RANGES["speed"][1]               # m/s: the fastest impact the contact model takes
 MAX_STEPS = 10 ** 12
 MAX_SCENE_BYTES = 64 * 2 ** 20                # a scene file is read whole: a device or a runaway file is refused above this
 MEMORY_PER_PARTICLE = 201                    # bytes per particle slot of the engine (README, "Memory")
@@ -97,6 +99,12 @@ def _schema():
 
 
 LISTS = {"materials", "particles", "sources", "walls"}
+
+
+def magnitudes(v):
+    """|v| of each row of v (n, 3) of finite numbers, without overflow (1e300 gives 1e300, not inf)."""
+    big = np.abs(v).max(axis=1) if len(v) else np.zeros(0)
+    return big * np.linalg.norm(v / np.where(big > 0, big, 1.0)[:, None], axis=1)
 
 
 class SceneError(InputError):
@@ -216,6 +224,17 @@ class Scene:
             self.err(key, f"{_short(v)}: choose {', '.join(choices)}")
         return v
 
+    def speeds(self, key, v):
+        """Refuse the first of the velocities v (n, 3) [m/s] whose magnitude is above the largest impact speed the
+        contact model takes (agglo.materials.RANGES['speed']): a faster particle's first contact is outside JKR,
+        and a speed of 1e300 would only be refused later as a time step too short for it."""
+        v = np.asarray(v, float).reshape(-1, 3)
+        speed = magnitudes(v)
+        for i in np.nonzero(speed > SPEED_MAX)[0][:1]:
+            self.err(f"{key}[{i}]" if len(v) > 1 else key,
+                     f"{v[i].tolist()} m/s has speed {speed[i]:.3g} m/s, above the allowed {SPEED_MAX:g} m/s "
+                     f"({RANGES['speed'][5].split(';')[0]})")
+
     def vec(self, key, v, n=3):
         if isinstance(v, np.ndarray):
             v = v.tolist()
@@ -334,7 +353,7 @@ class Scene:
         self.region_walls = self.choice("models.region_walls", models.get("region_walls", "agglo"), REGION_WALL_MODES)
 
     def _parse_materials(self, d):
-        from .materials import RANGES, Material
+        from .materials import Material
         mats = d.get("materials", [{"name": "default"}])
         if not mats:
             self.err("materials", "is empty: give at least one [[materials]] table (or leave the key out)")
@@ -391,6 +410,7 @@ class Scene:
             r = self._per_particle(f"{w}.radius", self.need(p, "radius", w), len(x), 1)
             v = self._per_particle(f"{w}.velocity", p.get("velocity", [0.0, 0.0, 0.0]), len(x), 3)
             rho = None
+        self.speeds(f"{w}.file:v" if "file" in p else f"{w}.velocity", v)
         if "density" in p:
             if rho is not None:
                 self.err(f"{w}.density", "given both in the file and in the scene")
@@ -444,6 +464,7 @@ class Scene:
         varies = ()
         if kind == "uniform":
             fp = self.vec("fluid.velocity", self.need(fl, "velocity", "fluid"))
+            self.speeds("fluid.velocity", fp)
         elif kind == "shear":
             g, f = ax("gradient_axis", "y"), ax("flow_axis", "x")
             if g == f:
@@ -460,7 +481,8 @@ class Scene:
             varies = ((n, "normal_axis"), (t, "tangential_axis"))
         elif kind == "cylinder":
             c = self.vec("fluid.center", fl.get("center", [0.0, 0.0]), 2)
-            fp = [self.num("fluid.velocity", self.need(fl, "velocity", "fluid")),
+            fp = [self.num("fluid.velocity", self.need(fl, "velocity", "fluid"), lo=-SPEED_MAX, hi=SPEED_MAX,
+                           lo_open=False, unit="m/s"),
                   self.radius("fluid.radius", self.need(fl, "radius", "fluid")), c[0], c[1]]
             varies = ((0, "the x axis"), (1, "the y axis"))
         else:
@@ -473,6 +495,7 @@ class Scene:
                 self.err("fluid.file", "origin and spacing must be 3 numbers each")
             if np.any(z["spacing"] <= 0):
                 self.err("fluid.file:spacing", f"{z['spacing'].tolist()} must be > 0")
+            self.speeds("fluid.file:u", u.reshape(-1, 3))
             fp = [*z["origin"], *z["spacing"]]
             self.grid = u
         for axis, name in varies:
@@ -534,6 +557,7 @@ class Scene:
             vel = self.choice(f"{w}.velocity", vel, ("flow",))
         else:
             vel = self.vec(f"{w}.velocity", vel)
+            self.speeds(f"{w}.velocity", vel)
         start = self.num(f"{w}.start", s.get("start", 0.0), lo=0.0, lo_open=False)
         if self.stop_time is not None and start >= self.stop_time:
             self.err(f"{w}.start", f"{start!r} s is not before stop.time = {self.stop_time!r} s (nothing would enter)")

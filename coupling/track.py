@@ -390,16 +390,18 @@ def sample_grid(case, lo, hi, shape, time=None, out=None):
 
 # ---------------------------------------------------------------------- CLI
 def add_track_args(p):
-    from agglo.cliargs import real as _float
+    from agglo.cliargs import quantity, real_in
     p.add_argument("case", help="OpenFOAM case (constant/polyMesh and <time>/U, ASCII)")
     p.add_argument("--particles", help="npz with x (n,3), v (n,3), d (n,) [m, m/s, m]")
-    p.add_argument("--time-end", type=_float, help="tracking time [s]")
-    p.add_argument("--dt", type=_float, help="time step [s] (default: a quarter cell at the fastest speed)")
+    p.add_argument("--time-end", type=real_in("(0, inf) s"), help="tracking time [s]")
+    p.add_argument("--dt", type=real_in("(0, inf) s"),
+                   help="time step [s] (default: a quarter cell at the fastest speed)")
     p.add_argument("--time", help="time folder of the U field (default: the earliest)")
     p.add_argument("--gravity", default="0,0,0", help="gx,gy,gz [m/s^2] (default 0,0,0)")
-    p.add_argument("--viscosity", type=_float, default=1.81e-5, help="gas dynamic viscosity [Pa s]")
-    p.add_argument("--mean-free-path", type=_float, default=66e-9, help="gas mean free path [m] (0: no slip)")
-    p.add_argument("--rho", type=_float, help="particle density [kg/m^3] (default: the case's rho0)")
+    p.add_argument("--viscosity", type=real_in("(0, inf) Pa s"), default=1.81e-5, help="gas dynamic viscosity [Pa s]")
+    p.add_argument("--mean-free-path", type=real_in("[0, inf) m"), default=66e-9,
+                   help="gas mean free path [m] (0: no slip)")
+    p.add_argument("--rho", type=quantity("rho"), help="particle density [kg/m^3] (default: the case's rho0)")
     p.add_argument("--fibre-radius", action="append", metavar="PATCH=RC",
                    help="the wall patch PATCH is a fibre of radius RC [m] for the criterion (repeatable)")
     p.add_argument("--out", default="track_out", help="folder for summary.json and particles.vtu")

@@ -5,7 +5,8 @@ from __future__ import annotations
 import json
 import math
 
-from agglo.cliargs import add_material_flags, add_subcommands, materials_from_args, radius_or_wall, real, whole
+from agglo.cliargs import (add_material_flags, add_subcommands, materials_from_args, quantity, radius_or_wall, real_in,
+                           whole)
 from agglo.errors import InputError
 
 
@@ -127,9 +128,9 @@ def _fill_fit(f):
 
 
 def _fill_criterion(cr):
-    cr.add_argument("--vn", type=real, required=True, help="normal impact speed [m/s]")
-    cr.add_argument("--vt", type=real, default=0.0, help="tangential impact speed [m/s]")
-    cr.add_argument("--r1", type=real, default=2.5e-6, help="radius of particle 1 [m] (default 2.5e-6)")
+    cr.add_argument("--vn", type=quantity("speed"), required=True, help="normal impact speed [m/s]")
+    cr.add_argument("--vt", type=real_in("[0, 1000] m/s"), default=0.0, help="tangential impact speed [m/s]")
+    cr.add_argument("--r1", type=quantity("radius"), default=2.5e-6, help="radius of particle 1 [m] (default 2.5e-6)")
     cr.add_argument("--r2", type=radius_or_wall, default=2.5e-6,
                     help="radius of particle 2 [m], 'wall' or 'fibre:RC' (a fibre of radius RC [m], impacts normal "
                          "to its axis; its material: the --wall-* flags) (default 2.5e-6)")

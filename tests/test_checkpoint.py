@@ -192,6 +192,13 @@ def _drop_touching_pair(st, meta):
     (lambda st, m: st.update(x=st["x"][:-1]), "shape"),
     (lambda st, m: st["ph"].__setitem__((0, 0), 0.5), "bonded flags"),
     (_drop_touching_pair, "not listed"),
+    (lambda st, m: m.update(escaped=-7), "escaped -7 must be >= 0"),
+    (lambda st, m: m.update(escaped=1), "escaped at most the 0 particles gone"),
+    (lambda st, m: m.update(rebuilds=-1), "rebuilds -1"),
+    (lambda st, m: st["x"].__setitem__((3, 0), 1e300), "farther outside the domain than 1000 m/s"),
+    (lambda st, m: st["v"].__setitem__((3, 1), 1e300), "moves at 1e+300 m/s, above the 1000 m/s"),
+    (lambda st, m: st["v"].__setitem__(3, [800.0, 0.0, -800.0]), "moves at 1.13e+03 m/s"),
+    (lambda st, m: st["r"].__setitem__(3, 1.0), "radius is outside [1e-09, 0.01] m"),
 ])
 def test_state_failing_its_invariants_is_refused(ckpt, tmp_path, edit, needle):
     path, out = fresh_copy(ckpt, tmp_path)

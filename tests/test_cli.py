@@ -287,6 +287,15 @@ def test_track_refuses_non_finite_times_and_diameters(tmp_path, capsys):
         assert len(err) == 1 and needle in err[0], err
     assert main([*base, "--particles", str(tmp_path / "nan.npz"), "--time-end", "1"]) == 2
     assert "particle 1: diameter nan is outside the allowed range (0, inf) m" in capsys.readouterr().err
+    # a non-number names the range the API states for a number outside it
+    run_ = [*base, "--particles", str(tmp_path / "p.npz"), "--time-end", "1"]
+    for flag, outside in (("--time-end", "-1"), ("--dt", "-1"), ("--viscosity", "-1"), ("--mean-free-path", "-1"),
+                          ("--rho", "0")):
+        with pytest.raises(SystemExit):
+            main([*run_, flag, "abc"])
+        rng = capsys.readouterr().err.strip().split("'abc' is not a number; the allowed range is ")[1]
+        assert main([*run_, flag, outside]) == 2
+        assert f"is outside the allowed range {rng}" in capsys.readouterr().err, (flag, rng)
     assert not (tmp_path / "o").exists()
 
 
@@ -306,3 +315,22 @@ def test_whole_number_flags_use_the_ranges_of_the_api():
         for bad in [lo - 1] + ([] if hi is None else [hi + 1]):
             with pytest.raises(SystemExit):
                 p.parse_args(args + [str(bad)])
+
+
+@pytest.mark.parametrize("args, outside", [
+    (["collide", "--v"], "1e4"), (["collide", "--r1"], "1"), (["collide", "--theta"], "95"),
+    (["critical", "--rtol"], "0.9"), (["collide", "--gamma"], "100"), (["collide", "--wall-xi-crit"], "1"),
+    (["collide", "--nu2"], "0.7"), (["criterion", "--vn"], "2e3"), (["criterion", "--vn", "1", "--vt"], "2e3"),
+    (["criterion", "--vn", "1", "--r1"], "1")])
+def test_real_flags_name_the_range_the_api_enforces(capsys, args, outside):
+    """A non-number given to a real flag is refused by the parser naming the range; that range is the one the
+    API states when it refuses a number outside it (so the two texts cannot drift apart)."""
+    with pytest.raises(SystemExit) as parsed:
+        main(args + ["abc"])
+    err = capsys.readouterr().err.strip()
+    assert parsed.value.code == 2 and len(err.splitlines()) == 1, err
+    assert "'abc' is not a number; the allowed range is " in err, err
+    rng = err.split("the allowed range is ")[1].removesuffix(" or exactly 0")
+    assert main(args + [outside]) == 2
+    api = capsys.readouterr().err.strip()
+    assert f"is outside the allowed range {rng}" in api and len(api.splitlines()) == 1, (rng, api)

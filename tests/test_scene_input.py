@@ -106,6 +106,14 @@ CASES = [
     ([(P0 + ("density",), 0.0)], "particles[0].density", "0.0 is outside the allowed range (0, inf)"),
     ([(P0 + ("density",), -1.0)], "particles[0].density", "-1.0 is outside the allowed range (0, inf)"),
     ([(P0 + ("velocity",), [0.0, float("nan"), 0.0])], "particles[0].velocity[1]", "nan must be a finite number"),
+    ([(P0 + ("velocity",), [0.0, 1e300, 0.0])], "particles[0].velocity",
+     "[0.0, 1e+300, 0.0] m/s has speed 1e+300 m/s, above the allowed 1000 m/s (above 1 km/s impacts are plastic"),
+    ([(P0 + ("velocity",), [[0.0, 0.0, 0.0], [600.0, 0.0, -900.0]])], "particles[0].velocity[1]",
+     "has speed 1.08e+03 m/s, above the allowed 1000 m/s"),
+    ([(S0 + ("velocity",), [-1e300, -1e300, 0.0])], "sources[0].velocity", "has speed 1.41e+300 m/s, above the"),
+    ([(("fluid", "velocity"), [0.0, -2e3, 0.0])], "fluid.velocity", "has speed 2e+03 m/s, above the allowed 1000"),
+    ([(("fluid",), {"flow": "cylinder", "velocity": 1e300, "radius": 5e-6})], "fluid.velocity",
+     "1e+300 is outside the allowed range [-1000, 1000] m/s"),
     ([(P0 + ("positions",), [[5e-5, 1.1e-5, 5e-5]])], "particles[0].positions[0]", "overlaps wall"),
     ([(P0 + ("positions",), [[2e-5, 3.6e-5, 5e-5]])], "particles[0].positions[0]", "overlaps wall"),
     ([(P0 + ("positions",), [[1e-6, 5e-5, 5e-5]])], "particles[0].positions[0]", "outside the domain"),
@@ -249,6 +257,8 @@ GOOD = dict(x=np.array([[5e-5, 5e-5, 5e-5], [6e-5, 5e-5, 5e-5]]), v=np.zeros((2,
     (npz_bytes(x=GOOD["x"], v=GOOD["v"], radius=np.array([1e-6, None], dtype=object)), "not a readable npz"),
     (npz_bytes(x=GOOD["x"], v=GOOD["v"], radius=GOOD["radius"], density=np.array([2500.0, -1.0])),
      "density[1]: -1 must be > 0"),
+    (npz_bytes(x=GOOD["x"], v=np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1e300]]), radius=GOOD["radius"]),
+     "file:v[1]: [0.0, 0.0, 1e+300] m/s has speed 1e+300 m/s, above the allowed 1000 m/s"),
 ])
 def test_bad_particle_file(tmp_path, content, reason):
     write(tmp_path, "p.npz", content)
@@ -271,6 +281,8 @@ def test_good_particle_file_is_accepted(tmp_path):
     (dict(u=np.zeros((4, 4, 4, 3)), origin=np.zeros(3), spacing=np.array([1.0, 0.0, 1.0])),
      "[1.0, 0.0, 1.0] must be > 0"),
     (dict(u=np.full((4, 4, 4, 3), np.inf), origin=np.zeros(3), spacing=np.ones(3)), "(u[0, 0, 0, 0] = inf)"),
+    (dict(u=np.full((4, 4, 4, 3), 1e300), origin=np.zeros(3), spacing=np.ones(3)),
+     "file:u[0]: [1e+300, 1e+300, 1e+300] m/s has speed 1.73e+300 m/s, above the allowed 1000 m/s"),
     ("truncated", "not a readable npz"),
 ])
 def test_bad_flow_grid_file(tmp_path, arrays, reason):
