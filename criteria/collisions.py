@@ -119,6 +119,7 @@ def kernels():
     from agglo.kernels import load_module
     return load_module("criteria.collisions_kernel")
 
+
 class DepositView:
     """The model's state under the attribute names agglo.analysis and agglo.output read from a System."""
 
@@ -314,6 +315,44 @@ STATE = ("x", "v", "state", "free", "nfree", "n_next", "head", "nxt", "tdep", "c
 CHECKPOINT_VERSION = 1
 
 
+def check_state(m, st, step):
+    """The first invariant that the checkpointed arrays ``st`` of model ``m`` (of the same scene, so of the
+    same shapes) violate (text), or None: finite numbers; states of the kernel's five; counters within the
+    arrays; every index a slot (or -1 where the kernel marks none; cj = -1 - k for wall k); positive member
+    counts, masses and counts of events; speeds at most the contact model's 1000 m/s and positions no farther
+    outside the domain than that speed takes a particle in the time run. The kernel reads these arrays
+    unchecked, so an index out of range would write outside them."""
+    from agglo.scene import SPEED_MAX, magnitudes
+    N = len(m.r)
+    for k in STATE:
+        a = np.asarray(st[k])
+        if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
+            return f"{k} holds NaN or inf"
+    K = kernels()
+    if not np.all(np.isin(st["state"], (K.FREE, K.DEPOSITED, K.ESCAPED, K.BLOCKED, K.WAITING))):
+        return "a particle state is none of the model's five"
+    nfree, n_next, ncon = int(st["nfree"][0]), int(st["n_next"][0]), int(st["ncon"][0])
+    if not (0 <= nfree <= N and 0 <= n_next <= N and 0 <= ncon <= N):
+        return f"counters nfree {nfree}, n_next {n_next}, ncon {ncon} are outside [0, {N}]"
+    nw = len(m.wmat)
+    for k, a, lo in (("free", st["free"][:nfree], 0), ("head", st["head"], -1), ("nxt", st["nxt"], -1),
+                     ("mnext", st["mnext"], -1), ("bid", st["bid"], 0), ("ci", st["ci"][:ncon], 0),
+                     ("cj", st["cj"][:ncon], -nw)):
+        if len(a) and (a.min() < lo or a.max() >= N):
+            return f"{k} holds an index outside [{lo}, {N})"
+    if np.any(st["nmem"] < 1) or np.any(st["nmem"] > N) or np.any(st["M"] <= 0) or np.any(st["counts"] < 0):
+        return "a body has no members or no mass, or an event count is negative"
+    for k in ("v", "V"):
+        vmax = float(magnitudes(np.asarray(st[k])).max()) if N else 0.0
+        if vmax > SPEED_MAX:
+            return f"{k} holds a speed of {vmax:.3g} m/s, above the {SPEED_MAX:g} m/s the contact model takes"
+    sc = m.scene
+    reach = SPEED_MAX * step * m.h + 2.0 * float(m.r.max())
+    if N and np.any((st["x"] < sc.lo - reach) | (st["x"] > sc.hi + reach)):
+        return f"a particle lies farther outside the domain than {SPEED_MAX:g} m/s for {step * m.h:.3g} s takes it"
+    return None
+
+
 class CriterionRun:
     """The run loop of the criterion model: frames, progress, checkpoints, summary, using agglo's writers
     and analysis. Checkpoints follow agglo.run: output.checkpoint_every (DEM steps, converted to this model's
@@ -462,8 +501,13 @@ class CriterionRun:
                 self._refuse(f"state fails its invariants: {k} is {got.dtype}{list(got.shape)}, the scene needs "
                              f"{want.dtype}{list(want.shape)}")
         step = meta.get("step")
-        if not isinstance(step, (int, np.integer)) or step < 0:
-            self._refuse(f"state fails its invariants: step {step!r}")
+        if not isinstance(step, (int, np.integer)):
+            self._refuse(f"state fails its invariants: step {step!r} is not a whole number")
+        if not 0 <= step <= self.total:
+            self._refuse(f"state fails its invariants: step {int(step)} is outside [0, {self.total}] (the run's end)")
+        bad = check_state(m, st, int(step))
+        if bad:
+            self._refuse(f"state fails its invariants: {bad}")
         return d
 
     def _load(self):

@@ -574,3 +574,51 @@ def test_agglomerate_rebounds_from_a_wall_as_a_rigid_body():
     np.testing.assert_allclose(m.V[0], V + J / M, rtol=1e-9, atol=1e-9 * v)
     Lm = sum(mk * np.cross(xk - X, vk - m.V[0]) for xk, vk in zip(m.x, m.v)) + 2 * sphere_inertia(mk, r0) * Wm
     np.testing.assert_allclose(Lm, np.cross(arm, J), rtol=1e-6, atol=1e-9 * np.abs(np.cross(arm, J)).max())
+
+
+@pytest.fixture(scope="module")
+def criterion_checkpoint(tmp_path_factory):
+    """A short criterion run of the coagulation box with its checkpoint: (scene path, run folder)."""
+    import shutil
+    import tomli_w
+    from agglo.cli import main
+    tmp = tmp_path_factory.mktemp("ck")
+    shutil.copy(ROOT / "examples/coag_init.npz", tmp / "coag_init.npz")
+    path = tmp / "coag.toml"
+    path.write_text(tomli_w.dumps(coag_scene(steps=20000, checkpoint_every=10000, every=10000)))
+    assert main(["run", str(path), "--collisions", "criterion", "--out", str(tmp / "run"), "--quiet"]) == 0
+    return path, tmp / "run"
+
+
+@pytest.mark.parametrize("edit,needle", [
+    (lambda st: st["x"].__setitem__((0, 0), 1e300), "farther outside the domain than 1000 m/s"),
+    (lambda st: st["v"].__setitem__((0, 1), 1e300), "v holds a speed of 1e+300 m/s"),
+    (lambda st: st["x"].__setitem__((0, 2), np.nan), "x holds NaN or inf"),
+    (lambda st: st["head"].__setitem__(0, 10 ** 9), "head holds an index outside [-1, "),
+    (lambda st: st["bid"].__setitem__(3, -1), "bid holds an index outside [0, "),
+    (lambda st: st["state"].__setitem__(0, 7), "none of the model's five"),
+    (lambda st: st["nfree"].__setitem__(0, -1), "counters nfree -1"),
+    (lambda st: st["M"].__setitem__(0, 0.0), "no mass"),
+    (lambda st: st["_attrs"].update(step=10 ** 9), "step 1000000000 is outside [0, "),
+])
+def test_a_re_signed_checkpoint_with_an_impossible_state_is_refused(criterion_checkpoint, tmp_path, capsys, edit,
+                                                                   needle):
+    """The kernel reads the checkpointed arrays unchecked: a checkpoint edited and given a valid checksum must
+    still be refused (one line, exit 2) when its state is impossible, before anything runs."""
+    import shutil
+    from agglo.cli import main
+    from agglo.output import read_h5, write_h5
+    from agglo.run import checksum
+    path, done = criterion_checkpoint
+    out = tmp_path / "run"
+    shutil.copytree(done, out)
+    ck = str(out / "checkpoint.h5")
+    d = read_h5(ck)
+    edit(d["state"])
+    d["state"]["_attrs"].pop("checksum")
+    d["state"]["_attrs"]["checksum"] = checksum(d)
+    write_h5(ck, d)
+    capsys.readouterr()
+    assert main(["run", str(path), "--collisions", "criterion", "--out", str(out), "--quiet", "--resume"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "state fails its invariants" in err and needle in err, err
