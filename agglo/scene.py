@@ -70,6 +70,7 @@ AXES = {"x": 0, "y": 1, "z": 2}
 RADIUS_MIN, RADIUS_MAX = 1e-9, 1e-2          # m
 GSD_MAX = 10.0
 SPEED_MAX = RANGES["speed"][1]               # m/s: the fastest impact the contact model takes
+MAX_GRAVITY = 1e8                            # m/s^2 (1e7 g): beyond any centrifuge, so a larger value is a typing error
 MAX_STEPS = 10 ** 12
 MAX_SCENE_BYTES = 64 * 2 ** 20                # a scene file is read whole: a device or a runaway file is refused above this
 MEMORY_PER_PARTICLE = 201                    # bytes per particle slot of the engine (README, "Memory")
@@ -308,6 +309,9 @@ class Scene:
         self._parse_walls(d.get("walls", []))
         f = d.get("forces", {})
         self.gravity = self.vec("forces.gravity", f["gravity"]) if "gravity" in f else None
+        if self.gravity is not None and float(magnitudes(self.gravity[None])[0]) > MAX_GRAVITY:
+            self.err("forces.gravity", f"{self.gravity.tolist()} m/s^2 is above the allowed {MAX_GRAVITY:g} m/s^2 in "
+                     "size (1e7 g, beyond any centrifuge)")
         self.flow, self.flow_params, self.grid, self.brownian, self.finite_re = None, (), None, False, False
         self.gas = (1.81e-5, 66e-9, 1.2, 293.15)
         if "fluid" in d:

@@ -39,6 +39,7 @@ import numpy as np
 from agglo.jit import njit, prange
 
 from agglo.errors import InputError, check_range
+from agglo.scene import MAX_GRAVITY
 from criteria.kernel import FIBRE, G_KSTICK, WALL, outcome_scalar
 
 from .foamfile import read_list, strip
@@ -265,7 +266,6 @@ def _track(x, v, cell, d, tau, t_end, dt, U, g, cf_ptr, cf_face, cf_sign, Cf, nf
 
 # ---------------------------------------------------------------------- API
 MAX_STEPS = 1e12         # more steps than this is a typing error (over a day a particle at 1e7 steps/s)
-MAX_GRAVITY = 1e8        # m/s^2 (1e7 g): beyond any centrifuge, so a larger value is a typing error
 
 
 def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gravity=(0.0, 0.0, 0.0),

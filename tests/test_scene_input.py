@@ -162,6 +162,8 @@ CASES = [
     ([(S0 + ("velocity",), "wind")], "sources[0].velocity", "choose"),
     ([(("forces", "gravity"), [0.0, -9.81])], "forces.gravity", "3 numbers"),
     ([(("forces", "gravity"), "down")], "forces.gravity", "3 numbers"),
+    ([(("forces", "gravity"), [0.0, -1e12, 0.0])], "forces.gravity",
+     "[0.0, -1000000000000.0, 0.0] m/s^2 is above the allowed 1e+08 m/s^2 in size"),
     ([(("fluid", "flow"), "vortex")], "fluid.flow", "choose"),
     ([(("fluid", "velocity"), [1.0, 2.0])], "fluid.velocity", "3 numbers"),
     ([(("fluid", "rate"), 1e3)], "fluid.rate", "not used by flow"),
