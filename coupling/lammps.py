@@ -110,6 +110,7 @@ GENERATIONS = {"2021": "LAMMPS 29 Sep 2021 (before the granular refactor)",
                "2025": "LAMMPS 22 Jul 2025 (granular sub-model classes; any release from 2023 on)"}
 DUMP = "dump.agglo"
 META = "agglo_export.json"
+RAN = "agglo_deck_ran.txt"      # the deck writes its id here when LAMMPS starts it (agglo import lammps checks it)
 DUMP_COLUMNS = "id type radius mass x y z vx vy vz omegax omegay omegaz"
 
 
@@ -552,7 +553,7 @@ def export(scene, out, version=None):
           "comm_modify     vel yes",
           "read_data       scene.data", ""]
     names = {k: n for n, k in scene.mat_index.items()}
-    c += [f"# atom types: (material, size class radius): " + ", ".join(
+    c += ["# atom types: (material, size class radius): " + ", ".join(
         f"{t + 1} = ({names[m]}, {rc:.4g} m)" for t, (m, rc) in enumerate(types)) + f"; {T + 1}: a new source particle"]
     if T > 1:
         c += ["# one group per type, for the per-type wall fixes and the sources' overlap test (source particles",
@@ -596,7 +597,12 @@ def export(scene, out, version=None):
           "# geometric contacts at the end (r < r_i + r_j), as agglo's contacts_end",
           "run             0 post no", 'print           "NCONTACTS_OVERLAP $(v_ncontacts)"',
           'print           "NATOMS_END $(atoms)"']
-    meta = dict(scene=scene.name, lammps_version=version, dt=dt, steps=steps, every=every,
+    # the export's id, over both files: the deck prints it into RAN, so an import knows whose dump it reads
+    import hashlib
+    deck_id = hashlib.sha256(("\n".join(data) + "\n".join(c)).encode()).hexdigest()[:16]
+    c.insert(next(i for i, ln in enumerate(c) if ln.startswith("units")),
+             f'print           "{deck_id}" file {RAN} screen no')
+    meta = dict(scene=scene.name, lammps_version=version, dt=dt, steps=steps, every=every, deck_id=deck_id,
                 lo=lo.tolist(), hi=hi.tolist(), periodic=[bool(p) for p in scene.periodic],
                 walls=np.asarray(scene.walls, float).reshape(-1, 8).tolist(), mat_rho=[m.rho for m in scene.materials],
                 injected=int(len(r) + sum(len(lst) for lst in ins.values())), has_sources=bool(scene.sources),

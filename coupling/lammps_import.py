@@ -24,12 +24,13 @@ import numpy as np
 
 from agglo.errors import InputError
 
-from .lammps import DUMP, DUMP_COLUMNS, META
+from .lammps import DUMP, DUMP_COLUMNS, META, RAN
 
 
 def read_dump(path):
-    """[(step, {column: array})] of a LAMMPS custom dump (text), one entry per distinct step."""
-    frames, seen = [], set()
+    """[(step, {column: array})] of a LAMMPS custom dump (text) in file order; a frame of the same step as the
+    one before it (the deck's closing write_dump after the last dump frame) is left out."""
+    frames = []
     with open(path) as f:
         lines = f.read().splitlines()
     i = 0
@@ -39,13 +40,45 @@ def read_dump(path):
             n = int(lines[i + 3])
             cols = lines[i + 8].split()[2:]
             rows = np.array([ln.split() for ln in lines[i + 9:i + 9 + n]], float).reshape(n, len(cols))
-            if step not in seen:
-                seen.add(step)
+            if not frames or frames[-1][0] != step:
                 frames.append((step, {c: rows[:, k] for k, c in enumerate(cols)}))
             i += 9 + n
         else:
             i += 1
     return frames
+
+
+def last_run(frames):
+    """The frames of the dump's last LAMMPS run: the deck appends to the dump, so a deck run again in its
+    folder adds a second sequence of steps from 0 after the first."""
+    k = max([i for i in range(1, len(frames)) if frames[i][0] < frames[i - 1][0]], default=0)
+    return frames[k:]
+
+
+def check_dump_of_deck(src, meta, frames):
+    """Refuse a dump that is not the complete run of the deck now in ``src``: the deck's id (printed into
+    RAN by LAMMPS when it starts the deck; folders exported before it carry none) must be the export's,
+    the last frame must be at the deck's last step, and each frame's atoms must be those the deck can hold."""
+    rerun = f"rerun the deck (cd {src} && lmp -in in.agglo)"
+    if "deck_id" in meta:
+        try:
+            with open(os.path.join(src, RAN)) as f:
+                ran = f.read().strip()
+        except OSError:
+            raise InputError(f"{src}: no {RAN}: the deck exported there has not run; {rerun}") from None
+        if ran != meta["deck_id"]:
+            raise InputError(f"{src}: {DUMP} is from another deck than the one exported there last "
+                             f"({RAN} holds {ran[:16]!r}, the export {meta['deck_id']!r}); {rerun}")
+    last = frames[-1][0]
+    if last != meta["steps"]:
+        raise InputError(f"{src}: {DUMP} ends at step {last}, the deck runs {meta['steps']} steps (a run stopped "
+                         f"early, or the dump of another deck); {rerun}")
+    for step, d in frames:
+        ids = np.asarray(d["id"])
+        if len(ids) > meta["injected"] or len(np.unique(ids)) != len(ids) or (
+                len(ids) and (ids.min() < 1 or ids.max() > meta["injected"])):
+            raise InputError(f"{src}: {DUMP} at step {step} holds {len(ids)} atoms with ids outside "
+                             f"1..{meta['injected']} or repeated: not this deck's; {rerun}")
 
 
 def _state(d, meta):
@@ -123,8 +156,10 @@ def import_run(src, out):
     except (ValueError, KeyError, IndexError) as e:     # damaged: truncated, or not numbers where numbers go
         raise InputError(f"{src}: {META} or {DUMP} is damaged ({type(e).__name__}: {str(e)[:80]}); rerun the "
                          "deck to write them again") from None
+    frames = last_run(frames)
     if not frames:
         raise InputError(f"{dpath}: no frames")
+    check_dump_of_deck(src, meta, frames)
     missing = [c for c in DUMP_COLUMNS.split() if c not in frames[0][1]]
     if missing:
         raise InputError(f"{dpath}: missing column(s) {missing}; the deck's dump must hold {DUMP_COLUMNS}")

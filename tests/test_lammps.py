@@ -316,6 +316,32 @@ def test_import_round_trip(tmp_path, capsys):
     _bad(["import", "lammps", out, "--out", run], capsys, "already holds a run")
 
 
+def test_import_takes_only_the_complete_last_run_of_the_deck_exported_there(tmp_path, capsys):
+    """The dump is appended to: a deck run twice imports its last run; a folder exported again after the run
+    (another scene), or a run stopped early, is refused in one line instead of being read as this deck's run
+    (which gave negative escaped counts and the old scene's steps)."""
+    import json
+    from coupling.lammps import export
+    need("2021")
+    out = str(tmp_path / "lmp")
+    export(coag_scene(tmp_path, steps=200), out, version="2021")
+    run_deck(out, "2021")
+    run_deck(out, "2021")                         # the same deck again: its dump now holds two runs
+    assert main(["import", "lammps", out, "--out", str(tmp_path / "twice")]) == 0
+    s = json.load(open(tmp_path / "twice" / "summary.json"))
+    assert s["steps"] == 200 and s["escaped"] == 0 and s["particles_alive"] == 2000
+    export(coag_scene(tmp_path, steps=100), out, version="2021")     # exported again, not run
+    capsys.readouterr()
+    _bad(["import", "lammps", out, "--out", str(tmp_path / "r1")], capsys, "from another deck than the one exported")
+    with open(os.path.join(out, DUMP)) as f:          # a run that stopped early: the last frame is not step 100
+        text = f.read()
+    run_deck(out, "2021")
+    with open(os.path.join(out, DUMP), "w") as f:
+        f.write(text + text[:text.index("ITEM: TIMESTEP", 10)])
+    _bad(["import", "lammps", out, "--out", str(tmp_path / "r2")], capsys, "ends at step 0, the deck runs 100 steps")
+    assert not (tmp_path / "r1").exists() and not (tmp_path / "r2").exists()
+
+
 def test_plate_scene_on_two_ranks_imported(tmp_path, capsys):
     """The plate scene (stagnation flow, gravity, source, adhesive steel wall), shortened, on 2 ranks of the
     current LAMMPS, imported: particles enter from the source at its rate, none escapes in this short run
