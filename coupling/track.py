@@ -268,6 +268,42 @@ def _track(x, v, cell, d, tau, t_end, dt, U, g, cf_ptr, cf_face, cf_sign, Cf, nf
 MAX_STEPS = 1e12         # more steps than this is a typing error (over a day a particle at 1e7 steps/s)
 
 
+def particle_arrays(x, v, d):
+    """x (n, 3) [m], v (n, 3) [m/s] and d (n,) or one diameter [m] as float arrays, n >= 1; refused (InputError
+    naming the array and what it must be) otherwise: other shapes, non-numbers, NaN or inf, diameters outside
+    twice agglo's radius range, speeds above the contact model's 1000 m/s."""
+    from agglo.materials import RANGES
+    from agglo.scene import SPEED_MAX, magnitudes
+    out = []
+    for name, a, shape in (("x", x, "(n, 3)"), ("v", v, "(n, 3)"), ("d", d, "(n,) or one number")):
+        try:
+            a = np.array(a, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError(f"particles: {name} must be numbers of shape {shape}") from None
+        if name == "d" and a.ndim == 0 and len(out[0]):
+            a = np.full(len(out[0]), float(a))
+        n = len(out[0]) if out else (len(a) if a.ndim == 2 else 0)
+        want = (n, 3) if name != "d" else (n,)
+        if a.shape != want or n == 0:
+            raise InputError(f"particles: {name} has shape {a.shape}; it must be {shape} with n >= 1 particles"
+                             + (f" (x gives n = {n})" if out else ""))
+        bad = ~np.isfinite(a).reshape(n, -1).all(axis=1)
+        if bad.any():
+            raise InputError(f"particles: {name} of particle {int(np.argmax(bad))} holds NaN or inf")
+        out.append(a)
+    x, v, d = out
+    lo, hi = 2.0 * RANGES["radius"][0], 2.0 * RANGES["radius"][1]
+    bad = (d < lo) | (d > hi)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise InputError(f"particle {i}: diameter {float(d[i])!r} is outside the allowed range [{lo:g}, {hi:g}] m")
+    speed = magnitudes(v)
+    if (speed > SPEED_MAX).any():
+        i = int(np.argmax(speed > SPEED_MAX))
+        raise InputError(f"particle {i}: speed {speed[i]:.3g} m/s is above the allowed {SPEED_MAX:g} m/s")
+    return x, v, d
+
+
 def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gravity=(0.0, 0.0, 0.0),
           viscosity=1.81e-5, mean_free_path=66e-9, time=None, max_crossings=10000, fibre_radii=None):
     """Track particles (positions x, velocities v, diameters d) for t_end seconds. ``wall_materials``:
@@ -280,14 +316,8 @@ def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gra
     mesh = Mesh(case)
     tname = time or first_time(case)
     U = read_cell_vectors(os.path.join(case, tname, "U"), mesh.ncells)
-    x = np.array(x, float).reshape(-1, 3)
+    x, v, d = particle_arrays(x, v, d)
     n = len(x)
-    v = np.array(v, float).reshape(n, 3)
-    d = np.broadcast_to(np.asarray(d, float), (n,)).copy()
-    bad = ~(np.isfinite(d) & (d > 0))
-    if bad.any():
-        i = int(np.nonzero(bad)[0][0])
-        raise InputError(f"particle {i}: diameter {float(d[i])!r} is outside the allowed range (0, inf) m")
     t_end = check_range("--time-end", t_end, 0.0, None, unit="s")
     viscosity = check_range("--viscosity", viscosity, 0.0, None, unit="Pa s")
     mean_free_path = check_range("--mean-free-path", mean_free_path, 0.0, None, lo_open=False, unit="m")

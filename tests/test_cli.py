@@ -268,7 +268,8 @@ def test_run_without_a_collector_reports_clusters_not_capture(tmp_path):
 
 
 def test_track_refuses_non_finite_times_and_diameters(tmp_path, capsys):
-    """--time-end and --dt take (0, inf) s; inf was accepted as a step, NaN diameters were called 'inf'."""
+    """--time-end and --dt take (0, inf) s; inf was accepted as a step, NaN diameters were called 'inf'; particle
+    arrays of other shapes crashed or were silently reshaped, NaN velocities were written into the case."""
     import numpy as np
     from coupling import cases
     f = cases.CHANNEL
@@ -286,7 +287,29 @@ def test_track_refuses_non_finite_times_and_diameters(tmp_path, capsys):
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and needle in err[0], err
     assert main([*base, "--particles", str(tmp_path / "nan.npz"), "--time-end", "1"]) == 2
-    assert "particle 1: diameter nan is outside the allowed range (0, inf) m" in capsys.readouterr().err
+    assert "particles: d of particle 1 holds NaN or inf" in capsys.readouterr().err
+    # particle files of wrong shapes, empty, non-finite or out of range: one line each, nothing in the case
+    bad = {"empty": dict(x=np.zeros((0, 3)), v=np.zeros((0, 3)), d=np.zeros(0)),
+           "d3": dict(x=x, v=np.zeros((2, 3)), d=np.full(3, 5e-6)),
+           "v33": dict(x=x, v=np.zeros((3, 3)), d=np.full(2, 5e-6)),
+           "x32": dict(x=np.zeros((3, 2)), v=np.zeros((2, 3)), d=np.full(2, 5e-6)),
+           "xnan": dict(x=np.array([[np.nan, 1e-3, 2e-3], x[1]]), v=np.zeros((2, 3)), d=np.full(2, 5e-6)),
+           "vnan": dict(x=x, v=np.array([[np.nan, 0, 0], [0, 0, 0]]), d=np.full(2, 5e-6)),
+           "dtiny": dict(x=x, v=np.zeros((2, 3)), d=np.array([5e-6, 5e-324])),
+           "dbig": dict(x=x, v=np.zeros((2, 3)), d=np.array([5e-6, 1.0])),
+           "fast": dict(x=x, v=np.array([[0, 0, 0], [0, 2e3, 0]]), d=np.full(2, 5e-6))}
+    needles = {"empty": "x has shape (0, 3); it must be (n, 3) with n >= 1", "d3": "d has shape (3,)",
+               "v33": "v has shape (3, 3)", "x32": "x has shape (3, 2)", "xnan": "x of particle 0 holds NaN",
+               "vnan": "v of particle 0 holds NaN",
+               "dtiny": "diameter 5e-324 is outside the allowed range [2e-09, 0.02]",
+               "dbig": "diameter 1.0 is outside", "fast": "particle 1: speed 2e+03 m/s is above the allowed 1000"}
+    before = sorted(os.listdir(case))
+    for k, arrays in bad.items():
+        np.savez(tmp_path / f"{k}.npz", **arrays)
+        assert main([*base, "--particles", str(tmp_path / f"{k}.npz"), "--time-end", "1e-3"]) == 2, k
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and needles[k] in err[0], (k, err)
+    assert sorted(os.listdir(case)) == before
     # a non-number names the range the API states for a number outside it
     run_ = [*base, "--particles", str(tmp_path / "p.npz"), "--time-end", "1"]
     for flag, outside in (("--time-end", "-1"), ("--dt", "-1"), ("--viscosity", "-1"), ("--mean-free-path", "-1"),
