@@ -244,6 +244,8 @@ class System:
             self._run(nsteps, most)
         finally:
             numba.set_num_threads(threads)
+        if not (np.isfinite(self.x).all() and np.isfinite(self.v).all() and np.isfinite(self.w).all()):
+            raise RuntimeError("positions or velocities became NaN or inf")    # (agglo.run: one line, the step)
 
     def _run(self, nsteps, most):
         done = 0

@@ -70,6 +70,7 @@ AXES = {"x": 0, "y": 1, "z": 2}
 RADIUS_MIN, RADIUS_MAX = 1e-9, 1e-2          # m
 GSD_MAX = 10.0
 SPEED_MAX = RANGES["speed"][1]               # m/s: the fastest impact the contact model takes
+MAX_TEMPERATURE = 1e4                        # K: a gas above this is a plasma
 MAX_GRAVITY = 1e8                            # m/s^2 (1e7 g): beyond any centrifuge, so a larger value is a typing error
 MAX_STEPS = 10 ** 12
 MAX_SCENE_BYTES = 64 * 2 ** 20                # a scene file is read whole: a device or a runaway file is refused above this
@@ -511,7 +512,8 @@ class Scene:
         self.gas = (self.num("fluid.viscosity", fl.get("viscosity", 1.81e-5), positive=True),
                     self.num("fluid.mean_free_path", fl.get("mean_free_path", 66e-9), lo=0.0, lo_open=False),
                     self.num("fluid.density", fl.get("density", 1.2), lo=0.0, lo_open=False),
-                    self.num("fluid.temperature", fl.get("temperature", 293.15), positive=True))
+                    self.num("fluid.temperature", fl.get("temperature", 293.15), positive=True, hi=MAX_TEMPERATURE,
+                             unit="K"))
         self.finite_re = self.flag("fluid.finite_re", fl.get("finite_re", False))
         self.brownian = self.flag("fluid.brownian", fl.get("brownian", False))
 

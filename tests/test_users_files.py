@@ -205,3 +205,18 @@ def test_a_spin_faster_than_any_impact_is_refused(capsys):
         agglo.collide(v=0.1, omega2=(1e308, 0.0, 0.0))
     assert agglo.collide(v=0.1, omega1=(0.0, 0.0, 1e5)).steps > 0
     _refused(["critical", "--omega1", "1e308,0,0", "--rtol", "0.5"], capsys, r"omega1 = .* is above the allowed")
+
+
+def test_a_run_whose_state_turns_non_finite_stops_in_one_line_and_writes_no_nan(tmp_path, capsys, monkeypatch):
+    """A step that overflows (NaN or inf velocities) stops the run with one line naming the step; nothing with
+    NaN in it (no summary.json with a NaN capture or energy) is written."""
+    import agglo.engine
+    real = agglo.engine.System._run
+    def run(self, n, most):
+        real(self, n, most)
+        if self.step >= 400:
+            self.v[0, 1] = float("nan")
+    monkeypatch.setattr(agglo.engine.System, "_run", run)
+    _refused(["run", "examples/plate_deposition.toml", "--out", tmp_path / "o", "--quiet"], capsys,
+             r"the run went unstable at step \d+ \(positions or velocities became NaN or inf\)")
+    assert not (tmp_path / "o" / "summary.json").exists()
