@@ -28,10 +28,11 @@ from agglo.jit import compiled
 
 from .analytic import DATA, phi_table
 from .kernel import (BAD_R1, BAD_R2, BAD_VN, BAD_VT, COEF_NAMES, FIBRE, G_ALPHA, G_EDRY, G_ESTAR, G_GAMMA, G_MU,
-                     G_RHO1, G_RHO2,
-                     GROUP_NAMES, KIND_NAMES, SPHERE, WALL, check_one, geometry, material_groups, new_ranges,
-                     outcome_arrays, speeds, vcn_of)
+                     G_RHO1, G_RHO2, GROUP_NAMES, KIND_NAMES, R_MAX, R_MIN, SPHERE, V_MAX, WALL, check_one, geometry,
+                     material_groups, new_ranges, outcome_arrays, speeds, vcn_of)
 
+_SPEEDS = f"[{-V_MAX:g}, {V_MAX:g}] m/s"
+_RADII = allowed_range(R_MIN, R_MAX, False, False, "m")
 
 # calls of up to this many impacts run criteria.kernel.outcome_arrays as plain Python (about 10 us an impact):
 # loading numba and the compiled loop costs about 0.6 s, so a single decision takes milliseconds, not a second
@@ -64,12 +65,11 @@ def parse_fibre_radii(items):
 
 
 def check_fibre_radius(label, rc):
-    """``rc`` as a float if it is a fibre radius in (0, inf) m; else a one-line InputError that starts with
-    ``label`` and names the range (the one check of a fibre radius: r2 = fibre:RC, the plugin's and the
-    tracker's --fibre-radius)."""
-    if not (isinstance(rc, (int, float)) and math.isfinite(rc) and rc > 0):
-        raise InputError(f"{label}: the fibre radius is outside the allowed range "
-                         f"{allowed_range(0, None, True, True, 'm')} (a finite number)")
+    """``rc`` as a float if it is a fibre radius in [R_MIN, R_MAX] (the radii of spheres); else a one-line
+    InputError that starts with ``label`` and names the range (the one check of a fibre radius: r2 = fibre:RC, the
+    plugin's and the tracker's --fibre-radius)."""
+    if not (isinstance(rc, (int, float)) and not isinstance(rc, bool) and R_MIN <= rc <= R_MAX):
+        raise InputError(f"{label}: the fibre radius is outside the allowed range {_RADII}")
     return float(rc)
 
 
@@ -188,9 +188,10 @@ def _domain_warnings(kind2, rmin, rmax, qmin, Rmin, m1, m2, g):
             _warn("a0R", f"JKR contact radius a0/R = {a0R:.3g} above {dom['a0_over_R_max']}")
 
 
-_BAD = {BAD_VN: "vn = {} must be a finite number (m/s; <= 0 means no contact)",
-        BAD_VT: "vt = {} must be finite and >= 0 (m/s)", BAD_R1: "r1 = {} must be finite and > 0 (m)",
-        BAD_R2: "r2 = {} must be finite and > 0 (m) for a sphere or fibre"}
+_BAD = {BAD_VN: "vn = {} is outside the allowed range " + _SPEEDS + " (<= 0 means no contact)",
+        BAD_VT: "vt = {} is outside the allowed range " + f"[0, {V_MAX:g}] m/s",
+        BAD_R1: "r1 = {} is outside the allowed range " + _RADII,
+        BAD_R2: "r2 = {} is outside the allowed range " + _RADII + " for a sphere or fibre"}
 
 
 def _raise_bad(code, i, flat):

@@ -44,7 +44,7 @@ from agglo.jit import hot
 
 from agglo.contact.damping import alpha_of_e
 from agglo.contact.params import jkr_scales
-from agglo.materials import effective_pair
+from agglo.materials import RANGES, effective_pair
 
 COEF_NAMES = ("c0", "c_mu", "c_e", "c_a", "b", "k_r", "k_mu", "k_a")
 C_C0, C_CMU, C_CE, C_CA, C_B, C_KR, C_KMU, C_KA = range(len(COEF_NAMES))
@@ -62,6 +62,9 @@ GROUP_NAMES = ("Estar", "gamma", "Phi", "eDry", "mu", "kStick", "kV0", "kFC", "k
  G_ALPHA) = range(len(GROUP_NAMES))
 # error codes of check_one (criteria.formula turns them into one-line InputErrors)
 OK, BAD_VN, BAD_VT, BAD_R1, BAD_R2 = range(5)
+# the speeds and radii the model takes (agglo.materials.RANGES): compile-time constants of check_one
+V_MAX = RANGES["speed"][1]
+R_MIN, R_MAX = RANGES["radius"][:2]
 # return codes of agglo_decide in the C header
 AGGLO_REBOUND, AGGLO_STICK, AGGLO_NO_CONTACT = 0, 1, 2
 
@@ -177,17 +180,17 @@ def outcome_scalar(vn, vt, r1, r2, kind2, g, coef):
 def check_one(vn, vt, r1, r2, kind2, acc):
     """The error code of one impact's inputs (OK if valid); for valid ones, widens the ranges in acc
     (r_min, r_max, ratio_min, R_min) that the domain warnings need."""
-    if not math.isfinite(vn):
+    if not (-V_MAX <= vn <= V_MAX):
         return BAD_VN
-    if not (vt >= 0.0 and vt < math.inf):
+    if not (0.0 <= vt <= V_MAX):
         return BAD_VT
-    if not (r1 > 0.0 and r1 < math.inf):
+    if not (R_MIN <= r1 <= R_MAX):
         return BAD_R1
     acc[0], acc[1] = min(acc[0], r1), max(acc[1], r1)
     if kind2 == WALL:
         acc[3] = min(acc[3], r1)
         return OK
-    if not (r2 > 0.0 and r2 < math.inf):
+    if not (R_MIN <= r2 <= R_MAX):
         return BAD_R2
     acc[3] = min(acc[3], r1 * r2 / (r1 + r2))
     acc[2] = min(acc[2], min(r1, r2) / max(r1, r2))

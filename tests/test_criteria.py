@@ -153,6 +153,17 @@ def test_bad_input_is_one_line_input_error():
             assert "\n" not in str(e.value) and len(str(e.value)) < 200, kw
     with pytest.raises(agglo.InputError, match="r1 = -1e-06"):
         criteria.sticks(1.0, 0.0, np.array([1e-6, -1e-6]))
+    # the speeds and radii the DEM takes (agglo.materials.RANGES), named in the message; 1e308 gave NaN
+    for kw, needle in ((dict(vn=1e308, vt=0.0, r1=2.5e-6), r"vn = 1e\+308 is outside the allowed range \[-1000, 1000\] m/s"),
+                       (dict(vn=-2e3, vt=0.0, r1=2.5e-6), r"vn = -2000.0 is outside"),
+                       (dict(vn=0.1, vt=1e308, r1=2.5e-6), r"vt = 1e\+308 is outside the allowed range \[0, 1000\] m/s"),
+                       (dict(vn=0.1, vt=0.0, r1=1.0), r"r1 = 1.0 is outside the allowed range \[1e-09, 0.01\] m"),
+                       (dict(vn=0.1, vt=0.0, r1=2.5e-6, r2=5e-324), r"r2 = 5e-324 is outside the allowed range"),
+                       (dict(vn=0.1, vt=0.0, r1=2.5e-6, r2=criteria.Fibre(1e300)), r"r2 = 1e\+300 is outside")):
+        for f in (criteria.sticks, criteria.outcome):
+            with pytest.raises(agglo.InputError, match=needle):
+                f(**kw)
+    assert criteria.sticks(1e3, 1e3, 1e-2, 1e-9).shape == ()          # the limits themselves are taken
     with pytest.raises(agglo.InputError):
         criteria.vcn(45, 0.0)
 
@@ -362,8 +373,11 @@ def test_fibre_flag_of_collide_critical_and_criterion(capsys):
     assert d["vt_out"] == pytest.approx(5 / 7 * 0.05 * math.tan(math.radians(80)))
     assert main(["collide", "--r2", "fibre:1e-5", "--v", "0.5", "--theta", "30", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["outcome"] == "rebound"
-    assert main(["criterion", "--vn", "0.05", "--r2", "fibre:0"]) == 2
-    assert "the fibre radius is outside the allowed range (0, inf) m" in capsys.readouterr().err
+    # a fibre radius is refused outside the radii of spheres, as collide refuses it, by every command
+    for cmd in (["criterion", "--vn", "0.05"], ["collide", "--v", "0.5"]):
+        for rc in ("0", "5e-324", "1e300"):
+            assert main([*cmd, "--r2", f"fibre:{rc}"]) == 2
+            assert "the fibre radius is outside the allowed range [1e-09, 0.01] m" in capsys.readouterr().err, (cmd, rc)
 
 
 def test_small_calls_run_as_python_and_agree_with_the_compiled_loop():

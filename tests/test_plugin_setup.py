@@ -116,7 +116,7 @@ def test_configure_names_fibre_patches(tmp_path, monkeypatch, capsys):
     props = os.path.join(case, "constant", "kinematicCloudProperties")
     wall = [n for n, t in patches(case) if t == "wall"][0]
     before = open(props).read()
-    for bad, needle in (("nowall=5e-6", "not a wall patch"), (f"{wall}=-1", "outside the allowed range (0, inf) m"),
+    for bad, needle in (("nowall=5e-6", "not a wall patch"), (f"{wall}=-1", "outside the allowed range [1e-09, 0.01] m"),
                         (f"{wall}", "PATCH=RC")):
         assert main(["openfoam-plugin", "configure", case, "--lib", "/x.so", "--fibre-radius", bad]) == 2
         err = capsys.readouterr().err.strip().splitlines()
