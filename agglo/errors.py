@@ -18,9 +18,12 @@ def allowed_range(lo=None, hi=None, lo_open=True, hi_open=True, unit="", why="")
 
 
 def check_finite(name, value, allowed=""):
-    """Return ``float(value)``; refuse NaN, inf and non-numbers, naming ``allowed`` (the range) if given."""
+    """Return ``float(value)``; refuse NaN, inf and non-numbers (strings and booleans too: ``"0.1"`` and ``True``
+    are not speeds), naming ``allowed`` (the range) if given."""
     tail = f"; the allowed range is {allowed}" if allowed else ""
     try:
+        if isinstance(value, (str, bytes)) or type(value).__name__ in ("bool", "bool_"):
+            raise TypeError
         v = float(value)
     except (TypeError, ValueError):
         raise InputError(f"{name} = {value!r} is not a number{tail}") from None

@@ -154,6 +154,9 @@ class PairSetup:
         wall = r2 == math.inf
         _check_choice("break_at", break_at, BREAK_MODES)
         _check_choice("damping_mass", damping_mass, DAMPING_MASS)
+        for name, m in (("material", material), ("material2", material2), ("wall_material", wall_material)):
+            if m is not None and not isinstance(m, Material):
+                raise InputError(f"{name} = {m!r} must be an agglo.Material (or None for the default)")
         m1 = material or Material()
         m2 = (wall_material if wall else material2) or m1
         pp = pair_properties(r1, m1, r2, m2)
@@ -262,6 +265,9 @@ def collide(r1=2.5e-6, r2=2.5e-6, v=0.1, theta=0.0, b=None, material=None, mater
     check_small_overlap(s, v)
     steps_per_period = check_range("steps_per_period", steps_per_period, MIN_STEPS_PER_PERIOD, None, False,
                                    why="velocity Verlet is unstable below pi steps per period")
+    if steps_per_period != int(steps_per_period):
+        raise InputError(f"steps_per_period = {steps_per_period!r} must be a whole number in "
+                         f"[{MIN_STEPS_PER_PERIOD}, inf)")
     if dt is None:
         dt, limited, _ = choose_dt(s.pp, s.lm, v, s.inertia, s.sel, steps_per_period)
     else:

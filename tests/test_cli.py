@@ -357,3 +357,20 @@ def test_real_flags_name_the_range_the_api_enforces(capsys, args, outside):
     assert main(args + [outside]) == 2
     api = capsys.readouterr().err.strip()
     assert f"is outside the allowed range {rng}" in api and len(api.splitlines()) == 1, (rng, api)
+
+
+@pytest.mark.parametrize("kw, needle", [
+    (dict(material="steel"), "material = 'steel' must be an agglo.Material"),
+    (dict(v="0.1"), "v = '0.1' is not a number; the allowed range is [1e-06, 1000] m/s"),
+    (dict(v=True), "v = True is not a number"),
+    (dict(steps_per_period=4.5), "steps_per_period = 4.5 must be a whole number in [4, inf)"),
+    (dict(steps_per_period=True), "steps_per_period = True is not a number")])
+def test_the_api_refuses_values_of_the_wrong_type(kw, needle):
+    """agglo.collide took a string or a boolean as a number and a non-whole count, and crashed on a material
+    given by name; each is now one InputError naming the value."""
+    import agglo
+    with pytest.raises(agglo.InputError) as e:
+        agglo.collide(**kw)
+    assert needle in str(e.value) and "\n" not in str(e.value), str(e.value)
+    with pytest.raises(agglo.InputError, match=r"^E = '1e10' is not a number"):
+        agglo.Material(E="1e10")
