@@ -37,6 +37,26 @@ def target_mode(path):
         return 0o666 & ~umask()
 
 
+def make_folders(path):
+    """Create folder ``path`` and its missing parents; if that fails (a name too long, no permission), remove
+    the parents it created (they are empty: nothing is left of a refused command) and raise one line."""
+    made = []
+    head = os.path.abspath(path)
+    while not os.path.lexists(head):
+        made.append(head)
+        head = os.path.dirname(head)
+    try:
+        for d in reversed(made):
+            os.mkdir(d)
+    except OSError as e:
+        for d in made:
+            try:
+                os.rmdir(d)
+            except OSError:
+                pass
+        raise InputError(f"cannot create the folder {path}: {e.strerror}") from None
+
+
 @contextmanager
 def atomic_path(path):
     """Yield a temporary path beside ``path``; on success rename it to ``path``, else delete it.
@@ -125,10 +145,7 @@ def folder_lock(path):
         finally:
             _HELD[key] -= 1
         return
-    try:
-        os.makedirs(path, exist_ok=True)
-    except OSError as e:
-        raise InputError(f"cannot create the folder {path}: {e.strerror}") from None
+    make_folders(path)
     if not os.path.isdir(path):
         raise InputError(f"{path} is not a folder")
     lock = os.path.join(path, LOCK_NAME)

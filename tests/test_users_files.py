@@ -220,3 +220,11 @@ def test_a_run_whose_state_turns_non_finite_stops_in_one_line_and_writes_no_nan(
     _refused(["run", "examples/plate_deposition.toml", "--out", tmp_path / "o", "--quiet"], capsys,
              r"the run went unstable at step \d+ \(positions or velocities became NaN or inf\)")
     assert not (tmp_path / "o" / "summary.json").exists()
+
+
+@pytest.mark.parametrize("cmd", [["run", "examples/coagulation_box.toml"],
+                                 ["export", "lammps", "examples/plate_deposition.toml"]])
+def test_an_output_folder_that_cannot_be_made_leaves_no_parents(tmp_path, capsys, cmd):
+    """--out new/sub/<a name too long>: the command is refused and new/ and new/sub/ are not left behind."""
+    _refused([*cmd, "--out", tmp_path / "new" / "sub" / ("x" * 300)], capsys, r"cannot create the folder .*too long")
+    assert os.listdir(tmp_path) == []
