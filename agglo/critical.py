@@ -12,7 +12,8 @@ looked at.
 The scan stays inside the speeds :func:`agglo.collide` represents (``agglo.materials.RANGES['speed']``,
 1e-6 .. 1e3 m/s) and inside the small-overlap validity of JKR. Documented results that are not a
 bracket: ``gamma = 0`` (no adhesion) gives ``v_c = v_cn = 0`` with a note (every impact rebounds); an
-estimate below the slowest representable speed, or no stick/rebound change in the scan, gives
+estimate below the slowest or above the fastest representable speed (an angle close to 90 degrees), or no
+stick/rebound change in the scan, gives
 ``v_c = None`` with a note saying why. ``rtol`` is in [1e-9, 0.5] (a bisection in log speed: below 1e-9
 the bracket approaches float resolution).
 """
@@ -88,9 +89,12 @@ def critical_velocity(r1=2.5e-6, r2=2.5e-6, theta=0.0, rtol=1e-3, material=None,
     hi = check_range("v_max", v_max, lo, v_ceil, hi_open=False, unit="m/s") if v_max is not None else \
         min(SCAN_HI * v0, v_ceil)
     if hi <= lo:
+        why = (f"no sticking found: the estimate V_C ~ {v0:.3g} m/s is below the slowest impact the model "
+               f"represents ({v_floor:g} m/s)") if v0 < v_floor else (
+               f"not scanned: the estimate V_C ~ {v0:.3g} m/s (V0/cos(theta) at theta = {theta:g} deg) is above the "
+               f"fastest impact the model represents ({v_ceil:g} m/s)")
         return CriticalResult(None, None, None, theta, None, [], True, [], 0, time.perf_counter() - t0, 0.0, rtol,
-                              None, f"no sticking found: the estimate V_C ~ {v0:.3g} m/s is below the slowest "
-                              f"impact the model represents ({v_floor:g} m/s)")
+                              None, why)
     n = max(2, int(math.ceil(math.log(hi / lo) / math.log(SCAN_RATIO))) + 1)
     grid = [lo * (hi / lo) ** (k / (n - 1)) for k in range(n)]
     too_fast = None

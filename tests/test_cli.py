@@ -374,3 +374,10 @@ def test_the_api_refuses_values_of_the_wrong_type(kw, needle):
     assert needle in str(e.value) and "\n" not in str(e.value), str(e.value)
     with pytest.raises(agglo.InputError, match=r"^E = '1e10' is not a number"):
         agglo.Material(E="1e10")
+
+
+def test_critical_near_90_degrees_says_the_estimate_is_above_the_fastest_speed(capsys):
+    """At 89.9999 degrees V0/cos(theta) is far above 1000 m/s: the note said it was below the slowest speed."""
+    assert main(["critical", "--theta", "89.9999", "--rtol", "0.5", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["v_c"] is None and "is above the fastest impact the model represents (1000 m/s)" in d["note"], d
