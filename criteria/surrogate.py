@@ -348,7 +348,7 @@ def cmd_surrogate(a):
     from agglo.io import folder_lock
     counts = {n: getattr(a, f"{n}_count") for n in SCENES if getattr(a, f"{n}_count") is not None}
     seeds = a.seeds if a.seeds is not None else 3
-    names = check_options(a.out, seeds, a.scenes or ",".join(SCENES), counts)
+    names = check_options(a.out, seeds, ",".join(SCENES) if a.scenes is None else a.scenes, counts)
     if a.quick:
         from agglo.errors import InputError
         raise InputError("--quick is an option of agglo report accuracy (the surrogate report's size is set by "

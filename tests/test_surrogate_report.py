@@ -106,6 +106,7 @@ def test_tiny_report_numbers_follow_from_its_runs(tmp_path):
     (["--seeds", "1"], "argument --seeds: 1 is outside the allowed range [2, 100]"),
     (["--seeds", "x"], "'x' is not a whole number in [2, 100]"),
     (["--scenes", "fibre,moon"], "'moon' is not a scene"),
+    (["--scenes", ""], "'' is not a scene of the report"),
     (["--fibre-count", "1"], "argument --fibre-count: 1 is outside the allowed range [2, 100000]"),
     (["--coagulation-count", "-5"], "argument --coagulation-count: -5 is outside the allowed range"),
     (["--quick"], "--quick is an option of agglo report accuracy"),
