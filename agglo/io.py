@@ -125,6 +125,29 @@ def check_new_or_own(path, flag="--out"):
                          "or empty folder: agglo never writes among a user's files")
 
 
+def writer_of(path):
+    """The pid (text) of the process that holds :func:`folder_lock` on ``path``, or None when none does (or
+    ``path`` has no agglo lock file): a reader refuses a folder that a run is still writing."""
+    import fcntl
+    lock = os.path.join(os.fspath(path), LOCK_NAME)
+    if _HELD.get(os.path.realpath(os.fspath(path))) or not own_lock(path):
+        return None
+    try:
+        fd = os.open(lock, os.O_RDONLY | os.O_NOFOLLOW)
+    except OSError:
+        return None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except OSError as e:
+            if e.errno not in (errno.EWOULDBLOCK, errno.EACCES):
+                raise
+            return os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "unknown"
+        return None
+    finally:
+        os.close(fd)
+
+
 @contextmanager
 def folder_lock(path):
     """Create folder ``path`` if needed and hold an exclusive lock on it for the ``with`` block.

@@ -63,6 +63,11 @@ def system_frame(sysm):
 
 def read_run(run_dir):
     """The frames of ``agglo run``'s ``timeseries.h5``, in time order."""
+    from agglo.io import writer_of
+    owner = writer_of(run_dir)
+    if owner:
+        raise InputError(f"{run_dir} is still being written by agglo (pid {owner}); export it when that run has "
+                         "ended")
     path = os.path.join(run_dir, "timeseries.h5")
     if not os.path.isfile(path):
         raise InputError(f"{run_dir}: no timeseries.h5 (run the scene with [output] hdf5 = true)")

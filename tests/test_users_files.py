@@ -228,3 +228,25 @@ def test_an_output_folder_that_cannot_be_made_leaves_no_parents(tmp_path, capsys
     """--out new/sub/<a name too long>: the command is refused and new/ and new/sub/ are not left behind."""
     _refused([*cmd, "--out", tmp_path / "new" / "sub" / ("x" * 300)], capsys, r"cannot create the folder .*too long")
     assert os.listdir(tmp_path) == []
+
+
+def test_export_refuses_a_run_that_is_still_being_written(tmp_path, capsys):
+    """While a run holds its folder's lock, export openfoam refuses to read it (its frames are not complete);
+    once the writer has ended, the same export goes through."""
+    import subprocess
+    import sys
+    from test_export_safety import _run
+    run = _run(tmp_path)
+    (run / LOCK_NAME).write_text("")
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from agglo.io import folder_lock\n"
+                               "with folder_lock(sys.argv[1]):\n    print('held', flush=True); time.sleep(60)",
+                               str(run)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        _refused(["export", "openfoam", run, "--case", tmp_path / "v", "--cloud", "demCloud", "--view"], capsys,
+                 rf"is still being written by agglo \(pid {holder.pid}\)")
+        assert not (tmp_path / "v").exists()
+    finally:
+        holder.kill()
+        holder.wait()
+    assert main(["export", "openfoam", str(run), "--case", str(tmp_path / "v"), "--cloud", "demCloud", "--view"]) == 0
