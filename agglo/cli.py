@@ -47,7 +47,8 @@ def _add_pair_args(p, single_speed=True):
     g.add_argument("--theta", type=real_in("[0, 90) degrees"), default=None,
                    help="impact angle [deg] from the line of centres, in [0, 90) (default 0)")
     g.add_argument("--b", type=real_in("[0, r1 + r2) m"),
-                   help="impact parameter [m] instead of --theta (sphere pairs; not with --theta)")
+                   help="impact parameter [m] instead of --theta (a sphere or fibre as body 2, not a wall; not with "
+                        "--theta)")
     g.add_argument("--omega1", type=vec3, help="initial spin of particle 1 [rad/s] as wx,wy,wz "
                    "(x: line of centres, y: tangential impact velocity)")
     g.add_argument("--omega2", type=vec3, help="initial spin of particle 2 [rad/s] as wx,wy,wz")
@@ -163,6 +164,8 @@ def cmd_critical(a):
 def cmd_run(a):
     from .run import Runner
     from .scene import Scene
+    if a.resume and a.force:
+        raise InputError("--resume continues the run in --out and --force starts it again: give one of them")
     sc = Scene.load(a.scene)
     if os.path.exists(os.path.join(a.out, "summary.json")) and not a.resume and not a.force:
         more = " or --resume" if os.path.exists(os.path.join(a.out, "checkpoint.h5")) else ""

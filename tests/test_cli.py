@@ -381,3 +381,9 @@ def test_critical_near_90_degrees_says_the_estimate_is_above_the_fastest_speed(c
     assert main(["critical", "--theta", "89.9999", "--rtol", "0.5", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["v_c"] is None and "is above the fastest impact the model represents (1000 m/s)" in d["note"], d
+
+
+def test_resume_and_force_together_are_refused(tmp_path, capsys):
+    assert main(["run", "examples/coagulation_box.toml", "--out", str(tmp_path / "o"), "--resume", "--force"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "give one of them" in err[0] and not (tmp_path / "o").exists(), err
