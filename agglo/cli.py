@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import math
 import os
 import sys
@@ -24,6 +23,7 @@ import sys
 from .cliargs import Parser, add_material_flags, add_subcommands, materials_from_args, onoff, whole, \
     quantity, radius_or_wall, real_in, vec3
 from .errors import InputError
+from .io import json_text
 
 RTOL_RANGE = "[1e-09, 0.5]"     # the bisection's tolerance, enforced by agglo.critical.critical_velocity (tested)
 
@@ -103,7 +103,7 @@ def cmd_collide(a):
         except OSError as e:
             raise InputError(f"--history {a.history}: cannot write it ({e.strerror or e}); nothing written") from None
     if a.json:
-        print(json.dumps(r.to_dict(), indent=2))
+        print(json_text(r.to_dict()))
         return
     E = r.energy
     print(f"outcome      {r.outcome}{'' if r.proved else ' (still bonded at t_max: not proved)'}")
@@ -144,7 +144,7 @@ def cmd_critical(a):
         raise InputError("--b: give --theta for a critical velocity (the impact parameter fixes the angle)")
     r = critical_velocity(rtol=a.rtol, **kw)
     if a.json:
-        print(json.dumps(r.to_dict(), indent=2))
+        print(json_text(r.to_dict()))
         return
     if r.bracket is None:               # gamma = 0 (v_c = 0: every impact rebounds) or nothing found
         print(f"V_C          {'0 m/s' if r.v_c == 0 else 'not found'}: {r.note}")
@@ -190,7 +190,7 @@ def cmd_run(a):
               flush=True)
     s = r.run()
     if a.json:
-        print(json.dumps(s, indent=2, default=str))
+        print(json_text(s, other=str))
         return
     E = s["energy"]
     print(f"stopped by {s['stopped_by']} at t = {s['time_s']:.4e} s after {s['steps']} steps "
@@ -213,13 +213,15 @@ def cmd_study(a):
         angles = [0, 10, 20, 30, 40, 50, 55, 60, 65, 70, 75, 80, 85, 88]
     else:
         try:
-            angles = [float(x) for x in a.angles.split(",")]
+            angles = [float(x) + 0.0 for x in a.angles.split(",")]        # (+ 0.0: -0 is 0)
         except ValueError:
             raise InputError(f"--angles {a.angles!r}: give comma-separated impact angles in degrees, each in "
                              "[0, 90), such as 0,45,80") from None
     for th in angles:
         if not 0 <= th < 90:
             raise InputError(f"--angles: {th:g} is outside [0, 90) degrees")
+    if len(set(angles)) < len(angles):
+        raise InputError(f"--angles {a.angles!r}: an angle is given twice")
     check_new_or_own(out)
     t0 = time.perf_counter()
     print("agglo study: critical sticking velocity of the reference pair (two 2.5 um spheres, E = 10 GPa,\n"

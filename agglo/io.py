@@ -85,15 +85,34 @@ def write_text(path, text):
             f.write(text)
 
 
+def json_text(obj, indent=2, other=None):
+    """``obj`` as JSON (numpy arrays and numbers as lists and numbers; ``other``: how to write any other
+    object, else TypeError), with every -0.0 written as 0 (a zero result is no signed quantity: a tally that
+    never moved, a rebound speed of a body at rest)."""
+    return json.dumps(_no_signed_zero(obj), indent=indent, default=other or _jsonable)
+
+
+def _no_signed_zero(x):
+    if isinstance(x, float):
+        return x + 0.0
+    if isinstance(x, dict):
+        return {k: _no_signed_zero(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_no_signed_zero(v) for v in x]
+    if type(x).__module__ == "numpy" and hasattr(x, "tolist"):
+        return _no_signed_zero(x.tolist())
+    return x
+
+
 def write_json(path, obj):
-    write_text(path, json.dumps(obj, indent=2, default=_jsonable) + "\n")
+    write_text(path, json_text(obj) + "\n")
 
 
 def _jsonable(x):
     import numpy as np
     if isinstance(x, np.ndarray):
         return x.tolist()
-    if isinstance(x, (np.floating, np.integer)):
+    if isinstance(x, np.generic):
         return x.item()
     raise TypeError(f"not JSON serialisable: {type(x).__name__}")
 

@@ -8,6 +8,7 @@ import math
 from agglo.cliargs import (add_material_flags, add_subcommands, materials_from_args, quantity, radius_or_wall, real_in,
                            whole)
 from agglo.errors import InputError
+from agglo.io import json_text
 
 
 def cmd_sweep(a):
@@ -29,7 +30,7 @@ def cmd_fit(a):
                          "are never overwritten; copy a refit over criteria/data/coefficients.json to use it)")
     doc = run_fit(a.sweeps, a.n_fit, a.n_holdout, a.seed, a.scheduler, a.workers, out, progress=not a.json)
     if a.json:
-        print(json.dumps(doc, indent=2))
+        print(json_text(doc))
         return
     h = doc["holdout"]
     print(f"coefficients {({k: round(x, 5) for k, x in doc['coef'].items()})}")
@@ -58,7 +59,7 @@ def cmd_criterion(a):
         warnings.simplefilter("always", CriterionDomainWarning)
         st, vno, vto = outcome(a.vn, a.vt, a.r1, r2, m1, mat2)
         g = pair_groups(a.r1, r2, m1, mat2)
-        theta = math.degrees(math.atan2(a.vt, a.vn)) if a.vn > 0 else 90.0
+        theta = math.degrees(math.atan2(a.vt, a.vn)) + 0.0 if a.vn > 0 else 90.0     # (+ 0.0: no -0 for vt = -0.0)
         v_cn = float(vcn(min(theta, 89.999), a.r1, r2, m1, mat2))
     d = dict(stick=bool(st), v_cn=v_cn, v_cn0=g["v_cn0"], theta_deg=theta,
              v_tmax=None if not math.isfinite(g["v_tmax"]) else g["v_tmax"],
@@ -67,7 +68,7 @@ def cmd_criterion(a):
              vt_out=float(vto),          # a stick on a wall or fibre rolls on at 5/7 of vt (criteria.kernel)
              warnings=[str(x.message) for x in w])
     if a.json:
-        print(json.dumps(d, indent=2))
+        print(json_text(d))
         return
     print(f"{'stick' if st else 'rebound'}   V_CN(theta = {theta:.2f} deg) = {v_cn:.5g} m/s  (head-on V_CN0 = "
           f"{g['v_cn0']:.5g} m/s)")

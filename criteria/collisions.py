@@ -601,7 +601,7 @@ def run(scene, out, progress=True, always_stick=False, resume=False):
 
 def run_cli(scene, args):
     """``agglo run SCENE --collisions criterion``: the selection line, the progress line, the summary."""
-    import json
+    from agglo.io import json_text
     r = CriterionRun(scene, args.out, progress=not args.quiet, always_stick=False, resume=args.resume)
     rep = r.report
     if not args.quiet:
@@ -612,7 +612,7 @@ def run_cli(scene, args):
                  if rep['not_represented'] else ""), flush=True)
     s = r.run()
     if args.json:
-        print(json.dumps(s, indent=2, default=str))
+        print(json_text(s, other=str))
         return
     ev = s["events"]
     print(f"stopped by {s['stopped_by']} at t = {s['time_s']:.4e} s after {s['steps']} steps "

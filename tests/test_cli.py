@@ -4,6 +4,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from agglo.cli import main
@@ -270,7 +271,6 @@ def test_run_without_a_collector_reports_clusters_not_capture(tmp_path):
 def test_track_refuses_non_finite_times_and_diameters(tmp_path, capsys):
     """--time-end and --dt take (0, inf) s; inf was accepted as a step, NaN diameters were called 'inf'; particle
     arrays of other shapes crashed or were silently reshaped, NaN velocities were written into the case."""
-    import numpy as np
     from coupling import cases
     f = cases.CHANNEL
     case = str(tmp_path / "c")
@@ -387,3 +387,15 @@ def test_resume_and_force_together_are_refused(tmp_path, capsys):
     assert main(["run", "examples/coagulation_box.toml", "--out", str(tmp_path / "o"), "--resume", "--force"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "give one of them" in err[0] and not (tmp_path / "o").exists(), err
+
+
+def test_no_signed_zero_in_results(tmp_path, capsys):
+    """A zero result is written 0, not -0 (JSON of collide and of run summaries, criterion's angle), and
+    study refuses an angle given twice (-0.0 and 0 are one angle)."""
+    from agglo.io import json_text
+    assert json_text({"a": -0.0, "b": [np.float64(-0.0), 1.5], "c": np.array([-0.0, -2.0])}, indent=None) == \
+        '{"a": 0.0, "b": [0.0, 1.5], "c": [0.0, -2.0]}'
+    assert main(["criterion", "--vn", "0.1", "--vt", "-0.0"]) == 0
+    assert "theta = 0.00 deg" in capsys.readouterr().out
+    assert main(["study", "--angles", "-0.0,0", "--out", str(tmp_path / "s")]) == 2
+    assert "an angle is given twice" in capsys.readouterr().err and not (tmp_path / "s").exists()
