@@ -325,7 +325,6 @@ def test_track_refuses_non_finite_times_and_diameters(tmp_path, capsys):
 def test_whole_number_flags_use_the_ranges_of_the_api():
     """The parser's ranges of the whole-number flags are those the API enforces (agglo.pair, criteria.surrogate):
     the first value inside is parsed, the last one outside is refused."""
-    import argparse
     from agglo.cli import build_parser
     from agglo.pair import MIN_STEPS_PER_PERIOD
     from criteria.surrogate import COUNT_RANGE, SEED_RANGE
