@@ -454,8 +454,12 @@ class Scene:
 
     def unit(self, key, v):
         a = self.vec(key, v)
-        n = float(np.linalg.norm(a))
-        if not n > 0 or not math.isfinite(n):
+        with np.errstate(over="ignore"):
+            n = float(np.linalg.norm(a))
+        if math.isinf(n):                # [0, 1e308, 1e308] has a direction: scaled first, its length is finite
+            a = a / np.abs(a).max()
+            n = float(np.linalg.norm(a))
+        if not n > 0:
             self.err(key, f"{a.tolist()} has no direction (length {n:g})")
         return a / n
 
@@ -691,12 +695,14 @@ class Scene:
         Deposited particles stay in the DEM run, so a source particle counts from its injection to the end
         (an upper bound for the ones that escape)."""
         dt = self.dt or self.choose_dt()
+        self._check_run_length(dt)                   # (a run too long is refused before it is estimated)
         T = self.stop_time if self.stop_time is not None else self.stop_steps * dt
         if self.stop_steps is not None:
             T = min(T, self.stop_steps * dt)
         live = sum(len(p["r"]) for p in self.particles) * T
         for s in self.sources:
-            t = s["start"] + np.arange(s["count"]) / s["rate"]
+            with np.errstate(over="ignore"):         # a source so slow that its later particles never enter
+                t = s["start"] + np.arange(s["count"]) / s["rate"]
             live += float(np.clip(T - t, 0.0, None).sum())
         return live / dt * DEM_SECONDS_PER_PARTICLE_STEP
 

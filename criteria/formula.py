@@ -222,7 +222,10 @@ def outcome(vn, vt, r1, r2=np.inf, material=None, material2=None, check=True, sp
     stick = np.empty(n, dtype=np.bool_)
     vno, vto = np.empty(n if speeds_out else 0), np.empty(n if speeds_out else 0)
     run = outcome_arrays if n <= PLAIN_IMPACTS else compiled(outcome_arrays)
-    _raise_bad(*run(*flat, kind2, g, c, bool(speeds_out), stick, vno, vto, acc), flat)
+    # plain Python warns where numba does not: for vt near 0 the tangential ratio overflows to inf, which the
+    # criterion's min() with k_r takes away
+    with np.errstate(over="ignore"):
+        _raise_bad(*run(*flat, kind2, g, c, bool(speeds_out), stick, vno, vto, acc), flat)
     if check and n:
         _domain_warnings(kind2, *acc, material, material2, g)
     if not speeds_out:

@@ -399,3 +399,19 @@ def test_fuzz_scene_keys():
             assert "\n" not in str(e) and str(e).startswith(f"{SRC}: "), str(e)
 
     one()
+
+
+@pytest.mark.filterwarnings("error")
+def test_extreme_values_give_no_warnings_and_one_refusal():
+    """Values at the ends of float64 are taken or refused without numpy warnings (each printed more lines):
+    a wall normal [0, 1e308, 1e308] has a direction; a source so slow that its later particles never enter is
+    estimated; a stop time of 1e308 s is refused before the cost estimate."""
+    s = Scene(scene_with((W0 + ("normal",), [0.0, 1e308, 1e308])), SRC)
+    np.testing.assert_array_equal(s.walls[0][4:7], [0.0, 2 ** -0.5, 2 ** -0.5])
+    slow = scene_with((S0 + ("rate",), 5e-324))
+    slow["scene"].pop("dt")
+    assert Scene(slow, SRC).dem_cost_estimate() >= 0
+    d = scene_with((("stop", "time"), 1e308))
+    d["scene"].pop("dt")
+    with pytest.raises(SceneError, match="stop.time: 1e.308 s is .* steps of dt = .*; at most 1e.12 steps"):
+        Scene(d, SRC).dem_cost_estimate()
