@@ -381,12 +381,30 @@ class Runner:
         self.escaped = int(meta["escaped"])
         self.n_src = json.loads(meta["n_src"])
         self.frames = [tuple(f) for f in json.loads(meta["frames"])]
+        for _, name in self.frames:         # the frames before the checkpoint stay: they must be whole
+            if name and not complete_vtu(os.path.join(self.out, name)):
+                self._refuse(path, f"{name}, a frame written before the checkpoint, is missing or damaged; the run "
+                                   "cannot be resumed as it was written (start it again with --force)")
         self.saved_step = s.step
         self.series = []
         for key in sorted(k for k in d if k.startswith("series_")):
             fr = d[key]
             at = fr.pop("_attrs")
             self.series.append(dict(fr, time=float(at["time"]), step=int(at["step"])))
+
+
+def complete_vtu(path):
+    """Whether ``path`` is a regular file that ends as agglo.output.write_vtu ends a frame (a frame cut short or
+    overwritten does not)."""
+    end = b"</VTKFile>\n"
+    try:
+        if not os.path.isfile(path) or os.path.islink(path):
+            return False
+        with open(path, "rb") as f:
+            f.seek(max(0, os.path.getsize(path) - len(end)))
+            return f.read() == end
+    except OSError:
+        return False
 
 
 def layout_text():
