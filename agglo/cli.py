@@ -94,8 +94,9 @@ def cmd_collide(a):
                    f" ({folder} is not a folder)" if a.history else "")
             raise InputError(f"--history {a.history!r}: give a file path in an existing folder{why}")
         if os.path.lexists(a.history):
-            raise InputError(f"--history {a.history}: the file exists; give a new path (agglo never overwrites a "
-                             "file it did not create)")
+            what = "a link (to nothing) of that name exists" if not os.path.exists(a.history) else "the file exists"
+            raise InputError(f"--history {a.history}: {what}; give a new path (agglo never overwrites a file it did "
+                             "not create)")
     r = collide(v=a.v, b=a.b, history=bool(a.history), **_pair_kwargs(a))
     if a.history:
         try:

@@ -42,6 +42,8 @@ def make_folders(path):
     the parents it created (they are empty: nothing is left of a refused command) and raise one line."""
     made = []
     head = os.path.abspath(path)
+    if os.path.islink(head) and not os.path.exists(head):
+        raise InputError(f"cannot create the folder {path}: a link (to nothing) of that name is there")
     while not os.path.lexists(head):
         made.append(head)
         head = os.path.dirname(head)

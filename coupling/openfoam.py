@@ -137,6 +137,8 @@ STAGE_MARK = ".agglo-stage"           # inside a staging folder: it is agglo's o
 
 def check_word(flag, name):
     """A cloud or injection name: one OpenFOAM word that is also a plain folder name."""
+    if isinstance(name, str) and len(name) > 200 and WORD.match(name[:200]):
+        raise InputError(f"{flag}: a name of {len(name)} characters; at most 200")
     if not isinstance(name, str) or not WORD.match(name):
         raise InputError(f"{flag} {name!r}: give one word (a letter or '_', then letters, digits, '_', '.' or '-'; "
                          "no spaces, quotes, ';{}()' or path separators), such as demCloud")

@@ -250,3 +250,17 @@ def test_export_refuses_a_run_that_is_still_being_written(tmp_path, capsys):
         holder.kill()
         holder.wait()
     assert main(["export", "openfoam", str(run), "--case", str(tmp_path / "v"), "--cloud", "demCloud", "--view"]) == 0
+
+
+def test_messages_name_the_real_reason(tmp_path, capsys):
+    """A dangling link as --out or --history is called a link, not an existing file; a cloud name that is too
+    long says so."""
+    (tmp_path / "lnk").symlink_to(tmp_path / "nowhere")
+    _refused(["run", "examples/coagulation_box.toml", "--out", tmp_path / "lnk"], capsys,
+             r"cannot create the folder .*lnk: a link \(to nothing\) of that name is there")
+    _refused(["collide", "--history", tmp_path / "lnk"], capsys, r"a link \(to nothing\) of that name exists")
+    from test_export_safety import _run
+    run = _run(tmp_path)
+    _refused(["export", "openfoam", run, "--case", tmp_path / "v", "--cloud", "c" * 300, "--view"], capsys,
+             r"--cloud: a name of 300 characters; at most 200")
+    assert sorted(os.listdir(tmp_path)) == ["lnk", "run"]
