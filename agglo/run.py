@@ -465,6 +465,19 @@ def first_difference(a, b, where=""):
     return where, a, b
 
 
+def motion_invariant(x, v, lo, hi, time, rmax):
+    """What is impossible about particles at x (n, 3) with velocities v after ``time`` s in the domain [lo, hi]
+    (text), or None: a speed above the contact model's SPEED_MAX, or a position farther outside the domain
+    than SPEED_MAX takes a particle in ``time`` (each starts inside it; rmax: the largest radius)."""
+    vmax = float(magnitudes(v).max()) if len(v) else 0.0
+    if vmax > SPEED_MAX:
+        return f"a particle moves at {vmax:.3g} m/s, above the {SPEED_MAX:g} m/s the contact model takes"
+    reach = SPEED_MAX * time + 2.0 * rmax
+    if len(x) and np.any((x < lo - reach) | (x > hi + reach)):
+        return f"a particle lies farther outside the domain than {SPEED_MAX:g} m/s for {time:.3g} s takes it"
+    return None
+
+
 def check_state(s, scene, st, meta, total):
     """The first invariant a checkpointed state violates (text), or None. Checked against the freshly built
     system ``s`` of the same scene: array shapes and types; finite values; 0 <= step <= the run's bound
@@ -530,14 +543,9 @@ def check_state(s, scene, st, meta, total):
     lo_r, hi_r = RANGES["radius"][:2]
     if np.any((r[alive] < lo_r) | (r[alive] > hi_r)):
         return f"a live particle's radius is outside [{lo_r:g}, {hi_r:g}] m"
-    v, x = np.asarray(st["v"]), np.asarray(st["x"])
-    vmax = float(magnitudes(v[alive]).max()) if alive.any() else 0.0
-    if vmax > SPEED_MAX:
-        return f"a live particle moves at {vmax:.3g} m/s, above the {SPEED_MAX:g} m/s the contact model takes"
-    # every particle starts in the domain and moves at most SPEED_MAX: none can be farther out than that
-    reach = SPEED_MAX * tm + 2.0 * hi_r
-    if alive.any() and np.any((x[alive] < s.lo - reach) | (x[alive] > s.hi + reach)):
-        return f"a live particle lies farther outside the domain than {SPEED_MAX:g} m/s for {tm:.3g} s takes it"
+    bad = motion_invariant(np.asarray(st["x"])[alive], np.asarray(st["v"])[alive], s.lo, s.hi, tm, hi_r)
+    if bad:
+        return bad
     if np.any((mat[alive] < 0) | (mat[alive] >= len(scene.materials))):
         return "a live particle has an undefined material"
     pairs = st["pairs"]

@@ -322,7 +322,7 @@ def check_state(m, st, step):
     counts, masses and counts of events; speeds at most the contact model's 1000 m/s and positions no farther
     outside the domain than that speed takes a particle in the time run. The kernel reads these arrays
     unchecked, so an index out of range would write outside them."""
-    from agglo.scene import SPEED_MAX, magnitudes
+    from agglo.run import motion_invariant
     N = len(m.r)
     for k in STATE:
         a = np.asarray(st[k])
@@ -342,15 +342,8 @@ def check_state(m, st, step):
             return f"{k} holds an index outside [{lo}, {N})"
     if np.any(st["nmem"] < 1) or np.any(st["nmem"] > N) or np.any(st["M"] <= 0) or np.any(st["counts"] < 0):
         return "a body has no members or no mass, or an event count is negative"
-    for k in ("v", "V"):
-        vmax = float(magnitudes(np.asarray(st[k])).max()) if N else 0.0
-        if vmax > SPEED_MAX:
-            return f"{k} holds a speed of {vmax:.3g} m/s, above the {SPEED_MAX:g} m/s the contact model takes"
-    sc = m.scene
-    reach = SPEED_MAX * step * m.h + 2.0 * float(m.r.max())
-    if N and np.any((st["x"] < sc.lo - reach) | (st["x"] > sc.hi + reach)):
-        return f"a particle lies farther outside the domain than {SPEED_MAX:g} m/s for {step * m.h:.3g} s takes it"
-    return None
+    return motion_invariant(np.asarray(st["x"]), np.asarray(st["v"]), m.scene.lo, m.scene.hi, step * m.h,
+                            float(m.r.max()))
 
 
 class CriterionRun:

@@ -592,7 +592,7 @@ def criterion_checkpoint(tmp_path_factory):
 
 @pytest.mark.parametrize("edit,needle", [
     (lambda st: st["x"].__setitem__((0, 0), 1e300), "farther outside the domain than 1000 m/s"),
-    (lambda st: st["v"].__setitem__((0, 1), 1e300), "v holds a speed of 1e+300 m/s"),
+    (lambda st: st["v"].__setitem__((0, 1), 1e300), "a particle moves at 1e+300 m/s, above the 1000 m/s"),
     (lambda st: st["x"].__setitem__((0, 2), np.nan), "x holds NaN or inf"),
     (lambda st: st["head"].__setitem__(0, 10 ** 9), "head holds an index outside [-1, "),
     (lambda st: st["bid"].__setitem__(3, -1), "bid holds an index outside [0, "),
