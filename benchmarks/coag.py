@@ -10,7 +10,10 @@ LAMMPS deck runs (JKR breaking at the force minimum, tsuji-type damping used lit
 spring, twisting on, rolling off), dt = 1e-9 s. The JIT is warmed (and cached) before timing. When ``lmp``
 is on the PATH (Debian package ``lammps``) the same steps run in LAMMPS here (on 1 .. --threads MPI ranks) and
 the ratios to the same rank count and to LAMMPS's best are printed.
-``--scale N`` also times an N-particle replica (the scene tiled) for the cost-growth figure; ``--first N``
+``--scale N`` also times an N-particle replica (the scene tiled) for the cost-growth figure, over the same
+steps as the scene (each tile runs the scene's own trajectory, so both sizes are timed on the same states;
+``--scale-steps S`` times the replica over S steps instead, as releases before this one did with
+S = max(200, steps/10)); ``--first N``
 times only the first N particles; ``--sub-box F`` only those in the corner cube of edge F L, in that cube,
 periodic, less the few that would overlap across its faces: the same density in a state F^3 the size
 (whether the cost per particle-step depends on the state fitting in a core's cache);
@@ -196,6 +199,7 @@ def main():
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--lammps", choices=("auto", "off"), default="auto")
     ap.add_argument("--scale", type=int, default=0, help="also time about this many particles (tiled scene)")
+    ap.add_argument("--scale-steps", type=int, help="steps of the tiled scene (default: --steps)")
     ap.add_argument("--first", type=int, help="time only the first N particles of the scene (same box)")
     ap.add_argument("--sub-box", type=float, help="time only the particles of the corner cube of edge F L (0 < F < 1)")
     ap.add_argument("--cell-order", action="store_true",
@@ -244,7 +248,7 @@ def one_round(a):
     res.update(agglo=ag, us_per_particle_step=ag["us_per_particle_step"], contacts_end=ag["contacts_end"])
     if a.scale:
         reps = max(2, round((a.scale / len(d["radius"])) ** (1 / 3)))
-        res["scaled"] = time_agglo(d, max(200, a.steps // 10), reps, renumber=a.renumber == "on")
+        res["scaled"] = time_agglo(d, a.scale_steps or a.steps, reps, renumber=a.renumber == "on")
         res["growth"] = res["scaled"]["us_per_particle_step"] / ag["us_per_particle_step"]
     res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     # LAMMPS on 1 .. threads MPI ranks; its best is the figure to beat (two ranks are not always faster)
@@ -275,8 +279,8 @@ def report(a, res):
           f"peak RSS {res['peak_rss_mb']:.0f} MB")
     if "scaled" in res:
         sc = res["scaled"]
-        print(f"scaled  {sc['N']} particles: {sc['us_per_particle_step']:.4f} us/particle-step "
-              f"(x{res['growth']:.2f} per particle-step)")
+        print(f"scaled  {sc['N']} particles, {sc['steps']} steps: {sc['us_per_particle_step']:.4f} us/particle-step "
+              f"(x{res['growth']:.2f} per particle-step), contacts at end {sc['contacts_end']}")
     if a.lammps == "off":
         print("lammps  not run (--lammps off, or --first / --sub-box: LAMMPS runs the whole scene)")
     elif lm is None:

@@ -593,7 +593,7 @@ def test_fibre_cylinder_impacts_agree_with_region_walls_lammps2025(tmp_path, cap
 def test_region_walls_key_turns_the_warning_into_a_match(tmp_path):
     """The exporter on the fibre impact scene: LAMMPS 2025 with region_walls = "agglo" puts the region-wall
     WARNING first among the differences; with "lammps2025" a matched statement instead, and the deck's
-    commands are the same (comments apart); LAMMPS 2021 refuses the adhesive fibre either way."""
+    commands are the same (comments and the export's id apart); LAMMPS 2021 refuses the adhesive fibre either way."""
     from coupling.lammps import export
     from agglo.errors import InputError
     W = benchmark("lammps_wall_impacts")
@@ -603,7 +603,7 @@ def test_region_walls_key_turns_the_warning_into_a_match(tmp_path):
         rep = export(W.fibre_impact_scene(0.3, source=str(tmp_path / "f.toml"), region_walls=rw), str(out),
                      version="2025")
         deck = (out / "in.agglo").read_text()
-        decks[rw] = [ln for ln in deck.splitlines() if not ln.startswith("#")]
+        decks[rw] = [ln for ln in deck.splitlines() if not ln.startswith("#") and "agglo_deck_ran.txt" not in ln]
         head = [ln for ln in deck.splitlines() if ln.startswith("#   - ")][0]
         assert head.startswith("#   - WARNING: wall(s) [0]") == (rw == "agglo"), head
         assert ("(matched)" in head) == (rw == "lammps2025"), head
