@@ -48,6 +48,11 @@ def read_dump(path):
     return frames
 
 
+# what import_run reads of agglo_export.json (coupling.lammps.export writes them)
+META_KEYS = ("scene", "lammps_version", "dt", "steps", "every", "lo", "hi", "periodic", "walls", "mat_rho",
+             "injected", "initial", "insert_steps", "differences", "not_exported")
+
+
 def last_run(frames):
     """The frames of the dump's last LAMMPS run: the deck appends to the dump, so a deck run again in its
     folder adds a second sequence of steps from 0 after the first."""
@@ -69,16 +74,32 @@ def check_dump_of_deck(src, meta, frames):
         if ran != meta["deck_id"]:
             raise InputError(f"{src}: {DUMP} is from another deck than the one exported there last "
                              f"({RAN} holds {ran[:16]!r}, the export {meta['deck_id']!r}); {rerun}")
-    last = frames[-1][0]
-    if last != meta["steps"]:
-        raise InputError(f"{src}: {DUMP} ends at step {last}, the deck runs {meta['steps']} steps (a run stopped "
-                         f"early, or the dump of another deck); {rerun}")
+    from agglo.materials import RANGES
+    from agglo.scene import SPEED_MAX, magnitudes
+    steps, every = int(meta["steps"]), int(meta["every"])
+    want = list(range(0, steps, every)) + [steps]
+    got = [st for st, _ in frames]
+    if got != want:
+        missing = sorted(set(want) - set(got))
+        raise InputError(f"{src}: {DUMP} holds the steps {got[0]}..{got[-1]} ({len(got)} frames), the deck writes "
+                         f"0..{steps} every {every} ({len(want)} frames)" + (f"; step {missing[0]} is missing"
+                                                                            if missing else "") +
+                         f" (a run stopped early, a damaged dump or the dump of another deck); {rerun}")
+    lo_r, hi_r = RANGES["radius"][:2]
     for step, d in frames:
         ids = np.asarray(d["id"])
         if len(ids) > meta["injected"] or len(np.unique(ids)) != len(ids) or (
                 len(ids) and (ids.min() < 1 or ids.max() > meta["injected"])):
             raise InputError(f"{src}: {DUMP} at step {step} holds {len(ids)} atoms with ids outside "
                              f"1..{meta['injected']} or repeated: not this deck's; {rerun}")
+        cols = np.column_stack([d[c] for c in DUMP_COLUMNS.split()]) if len(ids) else np.zeros((0, 1))
+        v = np.column_stack([d["vx"], d["vy"], d["vz"]])
+        bad = ("NaN or inf" if not np.isfinite(cols).all() else
+               f"a radius outside [{lo_r:g}, {hi_r:g}] m" if np.any((d["radius"] < lo_r) | (d["radius"] > hi_r)) else
+               "a mass that is not positive" if np.any(d["mass"] <= 0) else
+               f"a speed above {SPEED_MAX:g} m/s" if len(v) and magnitudes(v).max() > SPEED_MAX else None)
+        if bad:
+            raise InputError(f"{src}: {DUMP} at step {step} holds {bad}: damaged, or a run gone unstable; {rerun}")
 
 
 def _state(d, meta):
@@ -152,8 +173,10 @@ def import_run(src, out):
     try:
         with open(mpath) as f:
             meta = json.load(f)
+        for key in META_KEYS:
+            meta[key]                                   # (KeyError: a damaged or foreign agglo_export.json)
         frames = read_dump(dpath)
-    except (ValueError, KeyError, IndexError) as e:     # damaged: truncated, or not numbers where numbers go
+    except (ValueError, KeyError, IndexError, TypeError) as e:  # damaged: truncated, or not numbers where numbers go
         raise InputError(f"{src}: {META} or {DUMP} is damaged ({type(e).__name__}: {str(e)[:80]}); rerun the "
                          "deck to write them again") from None
     frames = last_run(frames)

@@ -338,8 +338,24 @@ def test_import_takes_only_the_complete_last_run_of_the_deck_exported_there(tmp_
     run_deck(out, "2021")
     with open(os.path.join(out, DUMP), "w") as f:
         f.write(text + text[:text.index("ITEM: TIMESTEP", 10)])
-    _bad(["import", "lammps", out, "--out", str(tmp_path / "r2")], capsys, "ends at step 0, the deck runs 100 steps")
-    assert not (tmp_path / "r1").exists() and not (tmp_path / "r2").exists()
+    _bad(["import", "lammps", out, "--out", str(tmp_path / "r2")], capsys,
+         r"holds the steps 0\.\.0 \(1 frames\), the deck writes 0\.\.100 every 100 \(2 frames\); step 100 is missing")
+    run_deck(out, "2021")                         # whole again; then a NaN radius, or a frame cut out of the middle
+    with open(os.path.join(out, DUMP)) as f:
+        text = f.read()
+    last = text.rindex("ITEM: TIMESTEP\n0\n")
+    head, body = text[:last], text[last:]
+    rows = body.split("\n")
+    k = next(i for i, ln in enumerate(rows) if ln.startswith("ITEM: ATOMS")) + 1
+    cols = rows[k].split()
+    cols[2] = "nan"
+    with open(os.path.join(out, DUMP), "w") as f:
+        f.write(head + "\n".join(rows[:k] + [" ".join(cols)] + rows[k + 1:]))
+    _bad(["import", "lammps", out, "--out", str(tmp_path / "r3")], capsys, r"at step 0 holds NaN or inf: damaged")
+    with open(os.path.join(out, "agglo_export.json"), "w") as f:
+        f.write("{}")
+    _bad(["import", "lammps", out, "--out", str(tmp_path / "r4")], capsys, r"agglo_export.json or dump.agglo is damaged")
+    assert not any((tmp_path / f"r{k}").exists() for k in range(1, 5))
 
 
 def test_plate_scene_on_two_ranks_imported(tmp_path, capsys):
