@@ -471,7 +471,7 @@ def motion_invariant(x, v, lo, hi, time, rmax):
     than SPEED_MAX takes a particle in ``time`` (each starts inside it; rmax: the largest radius)."""
     vmax = float(magnitudes(v).max()) if len(v) else 0.0
     if vmax > SPEED_MAX:
-        return f"a particle moves at {vmax:.3g} m/s, above the {SPEED_MAX:g} m/s the contact model takes"
+        return f"a particle moves at {vmax:.6g} m/s, above the {SPEED_MAX:g} m/s the contact model takes"
     reach = SPEED_MAX * time + 2.0 * rmax
     if len(x) and np.any((x < lo - reach) | (x > hi + reach)):
         return f"a particle lies farther outside the domain than {SPEED_MAX:g} m/s for {time:.3g} s takes it"
@@ -543,6 +543,13 @@ def check_state(s, scene, st, meta, total):
     lo_r, hi_r = RANGES["radius"][:2]
     if np.any((r[alive] < lo_r) | (r[alive] > hi_r)):
         return f"a live particle's radius is outside [{lo_r:g}, {hi_r:g}] m"
+    # a solid sphere: I = 2/5 m r^2 (agglo.engine.System.add)
+    if not np.allclose(invI[alive], 2.5 * invm[alive] / r[alive] ** 2, rtol=1e-12, atol=0.0):
+        return "a live particle's moment of inertia is not 2/5 m r^2 of its mass and radius"
+    w_surface = magnitudes(np.asarray(st["w"])[alive]) * r[alive]
+    if len(w_surface) and w_surface.max() > SPEED_MAX:
+        return (f"a live particle spins with a surface speed of {w_surface.max():.6g} m/s, above the {SPEED_MAX:g} "
+                "m/s the contact model takes")
     bad = motion_invariant(np.asarray(st["x"])[alive], np.asarray(st["v"])[alive], s.lo, s.hi, tm, hi_r)
     if bad:
         return bad

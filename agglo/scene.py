@@ -234,7 +234,7 @@ class Scene:
         speed = magnitudes(v)
         for i in np.nonzero(speed > SPEED_MAX)[0][:1]:
             self.err(f"{key}[{i}]" if len(v) > 1 else key,
-                     f"{v[i].tolist()} m/s has speed {speed[i]:.3g} m/s, above the allowed {SPEED_MAX:g} m/s "
+                     f"{v[i].tolist()} m/s has speed {speed[i]:.6g} m/s, above the allowed {SPEED_MAX:g} m/s "
                      f"({RANGES['speed'][5].split(';')[0]})")
 
     def vec(self, key, v, n=3):

@@ -300,7 +300,7 @@ def particle_arrays(x, v, d):
     speed = magnitudes(v)
     if (speed > SPEED_MAX).any():
         i = int(np.argmax(speed > SPEED_MAX))
-        raise InputError(f"particle {i}: speed {speed[i]:.3g} m/s is above the allowed {SPEED_MAX:g} m/s")
+        raise InputError(f"particle {i}: speed {speed[i]:.6g} m/s is above the allowed {SPEED_MAX:g} m/s")
     return x, v, d
 
 

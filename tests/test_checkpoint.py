@@ -197,8 +197,10 @@ def _drop_touching_pair(st, meta):
     (lambda st, m: m.update(rebuilds=-1), "rebuilds -1"),
     (lambda st, m: st["x"].__setitem__((3, 0), 1e300), "farther outside the domain than 1000 m/s"),
     (lambda st, m: st["v"].__setitem__((3, 1), 1e300), "moves at 1e+300 m/s, above the 1000 m/s"),
-    (lambda st, m: st["v"].__setitem__(3, [800.0, 0.0, -800.0]), "moves at 1.13e+03 m/s"),
+    (lambda st, m: st["v"].__setitem__(3, [800.0, 0.0, -800.0]), "moves at 1131.37 m/s"),
     (lambda st, m: st["r"].__setitem__(3, 1.0), "radius is outside [1e-09, 0.01] m"),
+    (lambda st, m: st["w"].__setitem__(3, [1e30, 0.0, 0.0]), "spins with a surface speed of"),
+    (lambda st, m: st["invm"].__setitem__(3, st["invm"][3] * 1000), "moment of inertia is not 2/5 m r^2"),
 ])
 def test_state_failing_its_invariants_is_refused(ckpt, tmp_path, edit, needle):
     path, out = fresh_copy(ckpt, tmp_path)

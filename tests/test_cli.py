@@ -302,7 +302,7 @@ def test_track_refuses_non_finite_times_and_diameters(tmp_path, capsys):
                "v33": "v has shape (3, 3)", "x32": "x has shape (3, 2)", "xnan": "x of particle 0 holds NaN",
                "vnan": "v of particle 0 holds NaN",
                "dtiny": "diameter 5e-324 is outside the allowed range [2e-09, 0.02]",
-               "dbig": "diameter 1.0 is outside", "fast": "particle 1: speed 2e+03 m/s is above the allowed 1000"}
+               "dbig": "diameter 1.0 is outside", "fast": "particle 1: speed 2000 m/s is above the allowed 1000"}
     before = sorted(os.listdir(case))
     for k, arrays in bad.items():
         np.savez(tmp_path / f"{k}.npz", **arrays)

@@ -354,7 +354,8 @@ def test_import_takes_only_the_complete_last_run_of_the_deck_exported_there(tmp_
     _bad(["import", "lammps", out, "--out", str(tmp_path / "r3")], capsys, r"at step 0 holds NaN or inf: damaged")
     with open(os.path.join(out, "agglo_export.json"), "w") as f:
         f.write("{}")
-    _bad(["import", "lammps", out, "--out", str(tmp_path / "r4")], capsys, r"agglo_export.json or dump.agglo is damaged")
+    _bad(["import", "lammps", out, "--out", str(tmp_path / "r4")], capsys,
+         r"agglo_export.json or dump.agglo is damaged")
     assert not any((tmp_path / f"r{k}").exists() for k in range(1, 5))
 
 

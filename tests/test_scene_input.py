@@ -109,9 +109,9 @@ CASES = [
     ([(P0 + ("velocity",), [0.0, 1e300, 0.0])], "particles[0].velocity",
      "[0.0, 1e+300, 0.0] m/s has speed 1e+300 m/s, above the allowed 1000 m/s (above 1 km/s impacts are plastic"),
     ([(P0 + ("velocity",), [[0.0, 0.0, 0.0], [600.0, 0.0, -900.0]])], "particles[0].velocity[1]",
-     "has speed 1.08e+03 m/s, above the allowed 1000 m/s"),
-    ([(S0 + ("velocity",), [-1e300, -1e300, 0.0])], "sources[0].velocity", "has speed 1.41e+300 m/s, above the"),
-    ([(("fluid", "velocity"), [0.0, -2e3, 0.0])], "fluid.velocity", "has speed 2e+03 m/s, above the allowed 1000"),
+     "has speed 1081.67 m/s, above the allowed 1000 m/s"),
+    ([(S0 + ("velocity",), [-1e300, -1e300, 0.0])], "sources[0].velocity", "has speed 1.41421e+300 m/s, above the"),
+    ([(("fluid", "velocity"), [0.0, -2e3, 0.0])], "fluid.velocity", "has speed 2000 m/s, above the allowed 1000"),
     ([(("fluid",), {"flow": "cylinder", "velocity": 1e300, "radius": 5e-6})], "fluid.velocity",
      "1e+300 is outside the allowed range [-1000, 1000] m/s"),
     ([(P0 + ("positions",), [[5e-5, 1.1e-5, 5e-5]])], "particles[0].positions[0]", "overlaps wall"),
@@ -285,7 +285,7 @@ def test_good_particle_file_is_accepted(tmp_path):
      "[1.0, 0.0, 1.0] must be > 0"),
     (dict(u=np.full((4, 4, 4, 3), np.inf), origin=np.zeros(3), spacing=np.ones(3)), "(u[0, 0, 0, 0] = inf)"),
     (dict(u=np.full((4, 4, 4, 3), 1e300), origin=np.zeros(3), spacing=np.ones(3)),
-     "file:u[0]: [1e+300, 1e+300, 1e+300] m/s has speed 1.73e+300 m/s, above the allowed 1000 m/s"),
+     "file:u[0]: [1e+300, 1e+300, 1e+300] m/s has speed 1.73205e+300 m/s, above the allowed 1000 m/s"),
     ("truncated", "not a readable npz"),
 ])
 def test_bad_flow_grid_file(tmp_path, arrays, reason):
