@@ -507,6 +507,20 @@ class Scene:
             self.speeds("fluid.file:u", u.reshape(-1, 3))
             fp = [*z["origin"], *z["spacing"]]
             self.grid = u
+        if kind in ("shear", "stagnation"):          # linear flows: the fastest gas is at a corner of the domain
+            corners = np.array(np.meshgrid(*zip(self.lo, self.hi), indexing="ij")).reshape(3, -1).T
+            u = np.zeros((len(corners), 3))
+            if kind == "shear":
+                u[:, f] = fp[0] * corners[:, g]
+            else:
+                u[:, n] = -fp[0] * (corners[:, n] - fp[3])
+                u[:, t] = fp[0] * (corners[:, t] - fp[4])
+            with np.errstate(over="ignore", invalid="ignore"):
+                top = float(magnitudes(u).max())
+            if not top <= SPEED_MAX:
+                key = "fluid.rate" if kind == "shear" else "fluid.strain_rate"
+                self.err(key, f"{fp[0]!r} 1/s makes the gas move at {top:.6g} m/s in the domain, above the allowed "
+                              f"{SPEED_MAX:g} m/s")
         for axis, name in varies:
             if self.periodic[axis]:
                 self.err("domain.periodic", f"axis {'xyz'[axis]} is periodic but flow = {kind!r} varies along it "
