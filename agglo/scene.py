@@ -456,8 +456,8 @@ class Scene:
         a = self.vec(key, v)
         with np.errstate(over="ignore"):
             n = float(np.linalg.norm(a))
-        if math.isinf(n):                # [0, 1e308, 1e308] has a direction: scaled first, its length is finite
-            a = a / np.abs(a).max()
+        if (math.isinf(n) or n < 1e-150) and np.abs(a).max() > 0:     # [0, 1e308, 1e308] and [0, 1e-300, 0] have
+            a = a / np.abs(a).max()                                   # a direction: scaled first, the length is 1..3
             n = float(np.linalg.norm(a))
         if not n > 0:
             self.err(key, f"{a.tolist()} has no direction (length {n:g})")

@@ -277,9 +277,12 @@ def particle_arrays(x, v, d):
     out = []
     for name, a, shape in (("x", x, "(n, 3)"), ("v", v, "(n, 3)"), ("d", d, "(n,) or one number")):
         try:
-            a = np.array(a, dtype=np.float64)
+            a = np.asarray(a)
         except (TypeError, ValueError):
-            raise InputError(f"particles: {name} must be numbers of shape {shape}") from None
+            a = np.asarray(None)
+        if a.dtype.kind not in "fiu":              # not strings, booleans, complex numbers or objects
+            raise InputError(f"particles: {name} must be (real) numbers of shape {shape}")
+        a = a.astype(np.float64)
         if name == "d" and a.ndim == 0 and len(out[0]):
             a = np.full(len(out[0]), float(a))
         n = len(out[0]) if out else (len(a) if a.ndim == 2 else 0)

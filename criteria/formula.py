@@ -60,7 +60,7 @@ def parse_fibre_radii(items):
         try:
             out[patch] = float(rc)
         except ValueError:
-            raise InputError(f"--fibre-radius {item!r}: RC must be a number (the fibre radius in m)") from None
+            raise InputError(f"--fibre-radius {item!r}: RC must be a number, the fibre radius in {_RADII}") from None
     return out
 
 
@@ -203,10 +203,16 @@ def outcome(vn, vt, r1, r2=np.inf, material=None, material2=None, check=True, sp
     """(stick, vn_out, vt_out) arrays for impacts (vn, vt) of body 1 (r1) on body 2 (r2); see the module
     docstring. ``check=False`` skips the domain warnings (never the input validation)."""
     kind2, r2a = body2(r2)
-    try:
-        arrs = [np.asarray(x, dtype=np.float64) for x in (vn, vt, r1)] + [r2a]
-    except (TypeError, ValueError):
-        raise InputError("vn, vt, r1 must be numbers or arrays of numbers") from None
+    arrs = []
+    for name, x in (("vn", vn), ("vt", vt), ("r1", r1)):
+        try:
+            a = np.asarray(x)
+        except (TypeError, ValueError):                # ragged lists
+            a = np.asarray(None)
+        if a.dtype.kind not in "fiu":                  # not strings, booleans, complex numbers or objects
+            raise InputError(f"{name} = {x!r:.60} must be a number or an array of (real) numbers")
+        arrs.append(a.astype(np.float64))
+    arrs.append(r2a)
     try:
         shape = np.broadcast_shapes(*(a.shape for a in arrs))
     except ValueError:

@@ -150,7 +150,7 @@ def severity(vn, vt, v0, vtm, coef):
 def decide(vn, vt, v0, vtm, g, coef):
     """(stick, vn_out, vt_out) of one impact (agglo_decide in the C header; see the module docstring)."""
     if not vn > 0.0:                   # no approach: no contact, the body leaves untouched
-        return False, -vn, vt
+        return False, 0.0 - vn, vt     # (0 - vn: vn = 0 leaves at 0, not -0)
     s = severity(vn, vt, v0, vtm, coef)
     stick = s < 1.0
     # both outcomes are computed and one is selected (no unpredictable branch); e_n is only used for s >= 1

@@ -297,12 +297,14 @@ def test_track_refuses_non_finite_times_and_diameters(tmp_path, capsys):
            "vnan": dict(x=x, v=np.array([[np.nan, 0, 0], [0, 0, 0]]), d=np.full(2, 5e-6)),
            "dtiny": dict(x=x, v=np.zeros((2, 3)), d=np.array([5e-6, 5e-324])),
            "dbig": dict(x=x, v=np.zeros((2, 3)), d=np.array([5e-6, 1.0])),
-           "fast": dict(x=x, v=np.array([[0, 0, 0], [0, 2e3, 0]]), d=np.full(2, 5e-6))}
+           "fast": dict(x=x, v=np.array([[0, 0, 0], [0, 2e3, 0]]), d=np.full(2, 5e-6)),
+           "complex": dict(x=x + 1j, v=np.zeros((2, 3)), d=np.full(2, 5e-6))}
     needles = {"empty": "x has shape (0, 3); it must be (n, 3) with n >= 1", "d3": "d has shape (3,)",
                "v33": "v has shape (3, 3)", "x32": "x has shape (3, 2)", "xnan": "x of particle 0 holds NaN",
                "vnan": "v of particle 0 holds NaN",
                "dtiny": "diameter 5e-324 is outside the allowed range [2e-09, 0.02]",
-               "dbig": "diameter 1.0 is outside", "fast": "particle 1: speed 2000 m/s is above the allowed 1000"}
+               "dbig": "diameter 1.0 is outside", "fast": "particle 1: speed 2000 m/s is above the allowed 1000",
+               "complex": "x must be (real) numbers of shape (n, 3)"}
     before = sorted(os.listdir(case))
     for k, arrays in bad.items():
         np.savez(tmp_path / f"{k}.npz", **arrays)

@@ -164,6 +164,13 @@ def test_bad_input_is_one_line_input_error():
             with pytest.raises(agglo.InputError, match=needle):
                 f(**kw)
     assert criteria.sticks(1e3, 1e3, 1e-2, 1e-9).shape == ()          # the limits themselves are taken
+    # strings, booleans, complex numbers and ragged lists are not speeds or radii
+    for kw in (dict(vn="0.1", vt=0.0, r1=2.5e-6), dict(vn=True, vt=0.0, r1=2.5e-6),
+               dict(vn=0.1, vt=0.0, r1=[2.5e-6, 1j]), dict(vn=[[0.1], [0.1, 0.2]], vt=0.0, r1=2.5e-6)):
+        with pytest.raises(agglo.InputError, match=r"must be a number or an array of \(real\) numbers"):
+            criteria.outcome(**kw)
+    # no approach leaves the body as it came: vn = 0 leaves at +0, not -0
+    assert str(criteria.outcome(0.0, 0.0, 2.5e-6)[1]) == "0.0" and criteria.outcome(-0.5, 0.0, 2.5e-6)[1] == 0.5
     with pytest.raises(agglo.InputError):
         criteria.vcn(45, 0.0)
 

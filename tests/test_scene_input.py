@@ -412,6 +412,8 @@ def test_extreme_values_give_no_warnings_and_one_refusal():
     estimated; a stop time of 1e308 s is refused before the cost estimate."""
     s = Scene(scene_with((W0 + ("normal",), [0.0, 1e308, 1e308])), SRC)
     np.testing.assert_array_equal(s.walls[0][4:7], [0.0, 2 ** -0.5, 2 ** -0.5])
+    s = Scene(scene_with((W0 + ("normal",), [0.0, 1e-300, 0.0])), SRC)
+    np.testing.assert_array_equal(s.walls[0][4:7], [0.0, 1.0, 0.0])
     slow = scene_with((S0 + ("rate",), 5e-324))
     slow["scene"].pop("dt")
     assert Scene(slow, SRC).dem_cost_estimate() >= 0

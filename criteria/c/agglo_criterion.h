@@ -121,7 +121,7 @@ static inline int agglo_decide(double vn, double vt, double v0, double vtm, cons
                                const agglo_coef *c, double *vn_out, double *vt_out)
 {
     if (!(vn > 0.0)) {                         /* no approach: no contact, untouched */
-        *vn_out = -vn;
+        *vn_out = 0.0 - vn;                    /* (not -vn: vn = 0 leaves at 0, not -0) */
         *vt_out = vt;
         return AGGLO_NO_CONTACT;
     }
