@@ -68,6 +68,7 @@ class Runner:
         self.n_src = [0] * len(scene.sources)
         self.escaped = 0
         self.frames = []
+        self.frame_sha = {}      # frame file -> SHA-256 of its bytes (in the checkpoint: resume checks them)
         self.series = []
         self.saved_step = None
         self.wall0 = time.perf_counter()
@@ -266,6 +267,7 @@ class Runner:
                 write_vtu(p, s.x[a], dict(
                     radius=s.r[a], velocity=s.v[a], spin=s.w[a], agglomerate_id=lab["agglomerate"][a],
                     coordination=lab["coordination"][a], deposited=lab["deposited"][a].astype(np.int64)), lines)
+                self.frame_sha[name] = file_sha256(p)
             self.frames.append((s.time, name))
             with self._writing("frames.pvd") as p:
                 write_pvd(p, self.frames)
@@ -306,7 +308,7 @@ class Runner:
         state = {k: getattr(s, k) for k in STATE_ARRAYS}
         meta = dict(version=CHECKPOINT_VERSION, layout=layout_text(), step=s.step, time=s.time, count=s.count,
                     rebuilds=s.rebuilds, ke0=s.ke0, skin=s.skin, escaped=self.escaped, n_src=json.dumps(self.n_src),
-                    frames=json.dumps(self.frames), scene=self.scene.name,
+                    frames=json.dumps(self.frames), frame_sha256=json.dumps(self.frame_sha), scene=self.scene.name,
                     physics=json.dumps(self.physics),
                     physics_sha256=hashlib.sha256(json.dumps(self.physics).encode()).hexdigest())
         series = {f"series_{i:05d}": dict(fr, _attrs=dict(time=fr["time"], step=fr["step"])) for i, fr in
@@ -381,16 +383,34 @@ class Runner:
         self.escaped = int(meta["escaped"])
         self.n_src = json.loads(meta["n_src"])
         self.frames = [tuple(f) for f in json.loads(meta["frames"])]
-        for _, name in self.frames:         # the frames before the checkpoint stay: they must be whole
-            if name and not complete_vtu(os.path.join(self.out, name)):
-                self._refuse(path, f"{name}, a frame written before the checkpoint, is missing or damaged; the run "
-                                   "cannot be resumed as it was written (start it again with --force)")
+        # the frames before the checkpoint stay: each must be the file the run wrote (checkpoints before the
+        # frames' SHA-256 were kept: whole VTU files)
+        self.frame_sha = json.loads(meta.get("frame_sha256", "{}"))
+        for _, name in self.frames:
+            if name and not (file_sha256(os.path.join(self.out, name)) == self.frame_sha[name] if name in
+                             self.frame_sha else complete_vtu(os.path.join(self.out, name))):
+                self._refuse(path, f"{name}, a frame written before the checkpoint, is missing, damaged or changed; "
+                                   "the run cannot be resumed as it was written (start it again with --force)")
         self.saved_step = s.step
         self.series = []
         for key in sorted(k for k in d if k.startswith("series_")):
             fr = d[key]
             at = fr.pop("_attrs")
             self.series.append(dict(fr, time=float(at["time"]), step=int(at["step"])))
+
+
+def file_sha256(path):
+    """The SHA-256 (hex) of the file's bytes, or None if it cannot be read as a regular file."""
+    try:
+        if not os.path.isfile(path) or os.path.islink(path):
+            return None
+        h = hashlib.sha256()
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+        return h.hexdigest()
+    except OSError:
+        return None
 
 
 def complete_vtu(path):

@@ -382,17 +382,20 @@ def test_run_refuses_a_folder_of_user_files(tmp_path):
 
 
 def test_resume_refuses_a_frame_before_the_checkpoint_that_is_missing_or_damaged(tmp_path):
-    """The frames written before the checkpoint stay in the resumed run's frames.pvd: one deleted, cut short or
-    overwritten makes the resume refuse (one line naming the frame), and the intact folder resumes."""
+    """The frames written before the checkpoint stay in the resumed run's frames.pvd: one deleted, cut short,
+    overwritten, replaced by another frame or edited (its SHA-256 is in the checkpoint) makes the resume refuse
+    (one line naming the frame), and the intact folder resumes."""
     vtk = {"every": 1000, "checkpoint_every": 1000, "vtk": True, "png": False}
     Runner(Scene.load(coag_scene(str(tmp_path), 2000, output=vtk)), str(tmp_path / "run"), progress=False).run()
     for k, damage in enumerate((lambda p: p.unlink(), lambda p: p.write_bytes(p.read_bytes()[:500]),
-                                lambda p: p.write_text("garbage\n"))):
+                                lambda p: p.write_text("garbage\n"),
+                                lambda p: p.write_bytes((p.parent / "frame_00002.vtu").read_bytes()),
+                                lambda p: p.write_bytes(p.read_bytes().replace(b'version="0.1"', b'version="0.1" ', 1)))):
         out = tmp_path / f"r{k}"
         shutil.copytree(tmp_path / "run", out)
         damage(out / "frame_00001.vtu")
         msg = refusal(coag_scene(str(tmp_path), 3000, output=vtk), out)
-        assert "frame_00001.vtu, a frame written before the checkpoint, is missing or damaged" in msg, msg
+        assert "frame_00001.vtu, a frame written before the checkpoint, is missing, damaged or changed" in msg, msg
     s = Runner(Scene.load(coag_scene(str(tmp_path), 3000, output=vtk)), str(tmp_path / "run"), resume=True,
                progress=False).run()
     assert s["steps"] == 3000 and (tmp_path / "run" / "frame_00003.vtu").exists()
