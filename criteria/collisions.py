@@ -323,6 +323,7 @@ def check_state(m, st, step):
     outside the domain than that speed takes a particle in the time run. The kernel reads these arrays
     unchecked, so an index out of range would write outside them."""
     from agglo.run import motion_invariant
+    from agglo.scene import SPEED_MAX, magnitudes
     N = len(m.r)
     for k in STATE:
         a = np.asarray(st[k])
@@ -342,6 +343,28 @@ def check_state(m, st, step):
             return f"{k} holds an index outside [{lo}, {N})"
     if np.any(st["nmem"] < 1) or np.any(st["nmem"] > N) or np.any(st["M"] <= 0) or np.any(st["counts"] < 0):
         return "a body has no members or no mass, or an event count is negative"
+    state, counts, bid = np.asarray(st["state"]), np.asarray(st["counts"]), np.asarray(st["bid"])
+    if n_next != int(np.sum(state != K.WAITING)) or counts[K.C_BLOCKED] != np.sum(state == K.BLOCKED) or \
+            counts[K.C_INJECTED] != n_next - counts[K.C_BLOCKED]:
+        return "the injected, blocked and waiting counts do not match the particles' states"
+    dep = m.r[state == K.DEPOSITED]
+    if st["rdep"][0] != (dep.max() if len(dep) else 0.0):
+        return f"rdep {float(st['rdep'][0])!r} is not the largest deposited radius"
+    # each body (by its first member) holds its members' count and mass; a free one moves within the model
+    heads = np.nonzero(bid == np.arange(N))[0]
+    members = np.bincount(bid, minlength=N)
+    mass = np.bincount(bid, weights=m.m, minlength=N)
+    if np.any(members[heads] != st["nmem"][heads]) or not np.allclose(st["M"][heads], mass[heads], rtol=1e-9,
+                                                                       atol=0.0):
+        return "a body's member count or mass is not its members'"
+    free = heads[state[heads] == K.FREE]
+    spin = magnitudes(np.asarray(st["W"])[free]) * (2.0 * float(m.r.max()) * st["nmem"][free])
+    bad = motion_invariant(np.asarray(st["X"])[free], np.asarray(st["V"])[free], m.scene.lo, m.scene.hi,
+                           step * m.h, float(m.r.max()) * N)
+    if bad:
+        return "body: " + bad
+    if len(spin) and spin.max() > SPEED_MAX:
+        return f"a free body spins with a surface speed of about {spin.max():.6g} m/s, above {SPEED_MAX:g} m/s"
     return motion_invariant(np.asarray(st["x"]), np.asarray(st["v"]), m.scene.lo, m.scene.hi, step * m.h,
                             float(m.r.max()))
 

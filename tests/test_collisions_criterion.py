@@ -600,6 +600,10 @@ def criterion_checkpoint(tmp_path_factory):
     (lambda st: st["nfree"].__setitem__(0, -1), "counters nfree -1"),
     (lambda st: st["M"].__setitem__(0, 0.0), "no mass"),
     (lambda st: st["_attrs"].update(step=10 ** 9), "step 1000000000 is outside [0, "),
+    (lambda st: st["nmem"].__setitem__(0, 5), "a body's member count or mass is not its members'"),
+    (lambda st: st["M"].__setitem__(0, st["M"][0] * 1e6), "a body's member count or mass is not its members'"),
+    (lambda st: st["counts"].__setitem__(7, st["counts"][7] + 24), "injected, blocked and waiting counts"),
+    (lambda st: st["rdep"].__setitem__(0, 1.0), "rdep 1.0 is not the largest deposited radius"),
 ])
 def test_a_re_signed_checkpoint_with_an_impossible_state_is_refused(criterion_checkpoint, tmp_path, capsys, edit,
                                                                    needle):
