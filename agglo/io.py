@@ -158,15 +158,22 @@ def writer_of(path):
     except OSError:
         return None
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
-        except OSError as e:
-            if e.errno not in (errno.EWOULDBLOCK, errno.EACCES):
-                raise
-            return os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "unknown"
-        return None
+        return _flock_or_holder(fd, fcntl.LOCK_SH)
     finally:
         os.close(fd)
+
+
+def _flock_or_holder(fd, mode):
+    """Take ``fcntl.flock`` ``mode`` on the lock file ``fd`` without waiting: None once taken, else the pid
+    (text) that its holder wrote into it."""
+    import fcntl
+    try:
+        fcntl.flock(fd, mode | fcntl.LOCK_NB)
+    except OSError as e:
+        if e.errno not in (errno.EWOULDBLOCK, errno.EACCES):
+            raise
+        return os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "unknown"
+    return None
 
 
 @contextmanager
@@ -201,14 +208,10 @@ def folder_lock(path):
     except OSError as e:
         raise InputError(f"cannot write into the folder {path}: {e.strerror}") from None
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as e:
-            if e.errno not in (errno.EWOULDBLOCK, errno.EACCES):
-                raise
-            owner = os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "unknown"
+        owner = _flock_or_holder(fd, fcntl.LOCK_EX)
+        if owner:
             raise InputError(f"{path} is being written by another agglo process (pid {owner}); "
-                             "wait for it or choose another folder") from None
+                             "wait for it or choose another folder")
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         _HELD[key] = 1
