@@ -274,15 +274,10 @@ def particle_arrays(x, v, d):
     twice agglo's radius range, speeds above the contact model's 1000 m/s."""
     from agglo.materials import RANGES
     from agglo.scene import SPEED_MAX, magnitudes
+    from criteria.formula import real_array
     out = []
     for name, a, shape in (("x", x, "(n, 3)"), ("v", v, "(n, 3)"), ("d", d, "(n,) or one number")):
-        try:
-            a = np.asarray(a)
-        except (TypeError, ValueError):
-            a = np.asarray(None)
-        if a.dtype.kind not in "fiu":              # not strings, booleans, complex numbers or objects
-            raise InputError(f"particles: {name} must be (real) numbers of shape {shape}")
-        a = a.astype(np.float64)
+        a = real_array(a, f"particles: {name} must be (real) numbers of shape {shape}")
         if name == "d" and a.ndim == 0 and len(out[0]):
             a = np.full(len(out[0]), float(a))
         n = len(out[0]) if out else (len(a) if a.ndim == 2 else 0)

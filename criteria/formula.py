@@ -49,6 +49,18 @@ class Fibre:
     radius: object
 
 
+def real_array(x, refusal):
+    """``x`` (a number, list or array) as a float64 array; InputError(``refusal``) for what is no real number:
+    strings, booleans, complex numbers, objects, ragged lists (numpy would take the first three as numbers)."""
+    try:
+        a = np.asarray(x)
+    except (TypeError, ValueError):                    # ragged lists
+        a = np.asarray(None)
+    if a.dtype.kind not in "fiu":
+        raise InputError(refusal)
+    return a.astype(np.float64)
+
+
 def parse_fibre_radii(items):
     """{patch: RC} from command-line items ``PATCH=RC`` (RC a fibre radius in m; the value is range-checked
     where it is used); a malformed item raises a one-line InputError."""
@@ -203,16 +215,8 @@ def outcome(vn, vt, r1, r2=np.inf, material=None, material2=None, check=True, sp
     """(stick, vn_out, vt_out) arrays for impacts (vn, vt) of body 1 (r1) on body 2 (r2); see the module
     docstring. ``check=False`` skips the domain warnings (never the input validation)."""
     kind2, r2a = body2(r2)
-    arrs = []
-    for name, x in (("vn", vn), ("vt", vt), ("r1", r1)):
-        try:
-            a = np.asarray(x)
-        except (TypeError, ValueError):                # ragged lists
-            a = np.asarray(None)
-        if a.dtype.kind not in "fiu":                  # not strings, booleans, complex numbers or objects
-            raise InputError(f"{name} = {x!r:.60} must be a number or an array of (real) numbers")
-        arrs.append(a.astype(np.float64))
-    arrs.append(r2a)
+    arrs = [real_array(x, f"{name} = {x!r:.60} must be a number or an array of (real) numbers")
+            for name, x in (("vn", vn), ("vt", vt), ("r1", r1))] + [r2a]
     try:
         shape = np.broadcast_shapes(*(a.shape for a in arrs))
     except ValueError:
