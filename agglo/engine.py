@@ -98,7 +98,8 @@ class System:
             geom=wgeom, mat=np.array(wall_materials, dtype=np.int64).reshape(-1), h=np.zeros((N, NWl, L.NH)),
             p=np.zeros((N, NWl, L.NP)), g=np.zeros((N, NWl, L.NG)), n=np.zeros((N, NWl, 3)),
             rel=np.zeros((N, NWl, NREL)), slip=np.zeros((N, NWl, NSLIP)), part=np.zeros((nbw, NMECH + 1)))
-        self.tallies = Tallies(work=np.zeros(NMECH + 1), totals=np.zeros(NTOT), trav=np.zeros(2), dbuf=np.zeros(N))
+        self.tallies = Tallies(work=np.zeros(NMECH + 1), totals=np.zeros(NTOT), trav=np.zeros(2), dbuf=np.zeros(N),
+                               busy=np.zeros(N, np.bool_))
         self.pair_list = self.new_pairs(np.zeros((0, 2), np.int64))
         self.step = 0
         self.time = 0.0
@@ -269,9 +270,9 @@ class System:
         zero = np.zeros_like(self.F)
         tp = k.pair_pass(self.particles._replace(F=zero, T=zero), self.pair_list, self.field, 0.0, 0.0, 0)
         k.add_pair_pass(tp, self.work, self.totals, 0.0)
-        self.F[:], self.T[:] = 0.0, 0.0
-        k.particle_pass(self.particles, self.pair_list, self.wall_contacts, self.dbuf, self.field, self.step,
-                        self.dt, False, False, 0)
+        self.F[:], self.T[:], self.busy[:] = 0.0, 0.0, False
+        k.particle_pass(self.particles, self.pair_list, self.wall_contacts, self.dbuf, self.busy, self.field,
+                        self.step, self.dt, False, False, 0)
 
     # ------------------------------------------------------------------ diagnostics
     def live_by_id(self):

@@ -376,7 +376,7 @@ class Runner:
         C = s.new_pairs(pl.pop("ij"))
         s.pair_list = C._replace(**pl, bond=pl["h"][:, L.H_BOND] > 0)
         s.wall_contacts = s.wall_contacts._replace(**of("wall_contacts"))
-        s.tallies = Tallies(**of("tallies"), dbuf=s.dbuf)
+        s.tallies = Tallies(**of("tallies"), dbuf=s.dbuf, busy=s.busy)
         s.step, s.time, s.count, s.rebuilds = int(meta["step"]), float(meta["time"]), int(meta["count"]), \
             int(meta["rebuilds"])
         s.ke0, s.skin = float(meta["ke0"]), float(meta["skin"])

@@ -20,7 +20,8 @@ Walls (NW walls): geom (NW,8) mat (NW,) int; h p g n rel slip as for the pairs, 
     (N, NW, ...); part (blocks, NW + 1) per-block wall and body-force power sums.
 Tallies: work (NMECH + 1) the kick-drift-kick work by mechanism (agglo.contact.wrench W_*) and of the
     body forces (W_BODY); totals (NTOT) the folded energy tallies (TOT_*); trav (2) the displacement
-    bound since the last list build and the rebuild flag (TRAV_BOUND, TRAV_REBUILD); dbuf (N) scratch.
+    bound since the last list build and the rebuild flag (TRAV_BOUND, TRAV_REBUILD); dbuf (N) scratch; busy (N)
+    bool: F or T of the particle is not zero (set by kick_drift, kept by particle_pass; not a state).
 Field: mp (NMAT, NM) the material table (agglo.materials M_*); lo Lb (3) box corner and edges; periodic
     (3) bool; gvec (3) gravity; fp, grid the flow's parameters and grid; gas (4) GAS_MU GAS_MFP GAS_RHO
     GAS_T; seed int (Brownian forces).
@@ -32,7 +33,7 @@ from .contact.wrench import NW as NMECH
 Particles = namedtuple("Particles", "x v w F T fb r invm invI mat alive xref")
 Pairs = namedtuple("Pairs", "ij h p g n f ti tj rel bond part start idx sgn own")
 Walls = namedtuple("Walls", "geom mat h p g n rel slip part")
-Tallies = namedtuple("Tallies", "work totals trav dbuf")
+Tallies = namedtuple("Tallies", "work totals trav dbuf busy")
 Field = namedtuple("Field", "mp lo Lb periodic gvec fp grid gas seed")
 
 # released energy of a contact at a break: JKR hysteresis, springs

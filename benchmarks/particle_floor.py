@@ -68,9 +68,10 @@ def main():
     k, P, C, W, E = s.kernel, s.particles, s.pair_list, s.wall_contacts, s.field
     dt = s.dt
     dbuf = np.zeros(s.N)
+    busy = ((P.F != 0.0) | (P.T != 0.0)).any(1)      # as kick_drift sets it
 
     def run_pass():
-        k.particle_pass(P, C, W, dbuf, E, s.step, dt, True, True, 2)
+        k.particle_pass(P, C, W, dbuf, busy, E, s.step, dt, True, True, 2)
 
     def run_floor():
         floor_pass(P.x, P.v, P.w, P.F, P.T, P.invm, P.invI, P.alive, E.lo, E.Lb, E.periodic, dt, dt, dbuf)

@@ -36,7 +36,7 @@ def drive(s, steps):
     t_all = time.perf_counter()
     while done < steps:
         s.trav[TRAV_REBUILD] = 0.0
-        vmax2 = k.kick_drift(s.particles, s.field, s.dt, s.dbuf)
+        vmax2 = k.kick_drift(s.particles, s.field, s.dt, s.dbuf, s.busy)
         first = True
         while done < steps:
             t0 = time.perf_counter()
@@ -50,7 +50,7 @@ def drive(s, steps):
             tp = k.pair_pass(s.particles, s.pair_list, s.field, h, s.dt, pw)
             k.add_pair_pass(tp, s.work, s.totals, s.dt)
             t2 = time.perf_counter()
-            wp, vmax2 = k.particle_pass(s.particles, s.pair_list, s.wall_contacts, s.dbuf, s.field, s.step, s.dt,
+            wp, vmax2 = k.particle_pass(s.particles, s.pair_list, s.wall_contacts, s.dbuf, s.busy, s.field, s.step, s.dt,
                                         True, not last, pw)
             t3 = time.perf_counter()
             s.work[:] += wp * 0.25 * s.dt

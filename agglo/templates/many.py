@@ -188,7 +188,7 @@ def add_pair_pass(tp, work, totals, dt):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def particle_pass(P, C, W, dbuf, E, step, dt, kick, drift, power):
+def particle_pass(P, C, W, dbuf, busy, E, step, dt, kick, drift, power):
     """Per particle of P: gather its pair forces, its wall contacts, body forces, then (if kick) the closing half
     kick v += F/m dt/2 in place (v, w hold the drift velocities on entry; the dampers' predictor
     v + F_old/m dt/2 is formed first, as scalars); then (if drift) the next step's opening half kick and
@@ -256,10 +256,9 @@ def particle_pass(P, C, W, dbuf, E, step, dt, kick, drift, power):
                 for k in range(3):
                     F[i, k] = 0.0
                     T[i, k] = 0.0
+                busy[i] = False
                 continue
-            if not (HAS_WALLS or HAS_BODY) and fsum[ib, 6] == 0.0 and (
-                    csr_start[i] == csr_start[i + 1] or (F[i, 0] == 0.0 and F[i, 1] == 0.0 and F[i, 2] == 0.0
-                                                         and T[i, 0] == 0.0 and T[i, 1] == 0.0 and T[i, 2] == 0.0)):
+            if not (HAS_WALLS or HAS_BODY) and fsum[ib, 6] == 0.0 and not busy[i]:
                 # no force now and none the step before: v and w do not change, F = T = 0 stay; only the
                 # drift (the same numbers as the full kick, without writing v, w, F, T). A free particle (no
                 # listed pair: a bond is always listed and a broken bond's force was zeroed when it broke) has
@@ -326,6 +325,7 @@ def particle_pass(P, C, W, dbuf, E, step, dt, kick, drift, power):
                 f0, f1, f2 = f0 + fb[i, 0], f1 + fb[i, 1], f2 + fb[i, 2]
             F[i, 0], F[i, 1], F[i, 2] = f0, f1, f2
             T[i, 0], T[i, 1], T[i, 2] = t0, t1, t2
+            busy[i] = (f0 != 0.0 or f1 != 0.0 or f2 != 0.0 or t0 != 0.0 or t1 != 0.0 or t2 != 0.0)
             v2 = 0.0
             for k in range(3):          # kicks and drift as coefficients: no branch in the loop
                 v[i, k] += F[i, k] * invm[i] * ck
@@ -434,15 +434,17 @@ def wall_power(P, W, c):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def kick_drift(P, E, dt, dbuf):
+def kick_drift(P, E, dt, dbuf, busy):
     """The first step of a call: half kick in place (v, w become the drift velocities) and drift x
-    (periodic wrap); returns the largest |v|^2."""
+    (periodic wrap); sets busy (F or T not zero, see particle_pass); returns the largest |v|^2."""
     x, v, w, F, T, invm, invI, alive = P.x, P.v, P.w, P.F, P.T, P.invm, P.invI, P.alive
     lo, Lb, periodic = E.lo, E.Lb, E.periodic
     for i in prange(x.shape[0]):
         v2 = 0.0
+        busy[i] = False
         if alive[i]:
             for k in range(3):
+                busy[i] = busy[i] or F[i, k] != 0.0 or T[i, k] != 0.0
                 v[i, k] += F[i, k] * invm[i] * 0.5 * dt
                 w[i, k] += T[i, k] * invI[i] * 0.5 * dt
                 x[i, k] = wrap(x[i, k] + v[i, k] * dt, lo[k], Lb[k], periodic[k])
@@ -478,9 +480,9 @@ def advance(nsteps, step0, dt, skin, P, C, W, T, E):
     (and the bound reset to it). The rebuild step is the same as with an exact check every step."""
     h = 0.5 * dt
     half = 0.5 * skin
-    work, totals, trav, dbuf = T.work, T.totals, T.trav, T.dbuf
+    work, totals, trav, dbuf, busy = T.work, T.totals, T.trav, T.dbuf, T.busy
     trav[TRAV_REBUILD] = 0.0
-    vmax2 = kick_drift(P, E, dt, dbuf)
+    vmax2 = kick_drift(P, E, dt, dbuf, busy)
     for s in range(nsteps):
         trav[TRAV_BOUND] += math.sqrt(vmax2) * dt
         if trav[TRAV_BOUND] > half:
@@ -489,7 +491,7 @@ def advance(nsteps, step0, dt, skin, P, C, W, T, E):
         pw = 1 if s == 0 else 2
         tp = pair_pass(P, C, E, h, dt, pw)
         add_pair_pass(tp, work, totals, dt)
-        wp, vmax2 = particle_pass(P, C, W, dbuf, E, step0 + s, dt, True, not last, pw)
+        wp, vmax2 = particle_pass(P, C, W, dbuf, busy, E, step0 + s, dt, True, not last, pw)
         work += wp * 0.25 * dt
         if last:                          # the closing half kick's power of the last step
             work[:NMECH] += pair_power(P, C, -h) * 0.25 * dt
