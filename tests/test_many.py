@@ -46,6 +46,31 @@ def test_momentum_conserved_and_energy_budget_closes(coag):
     assert abs(E2["closure_error"]) < 0.3 * abs(E["closure_error"])      # first order: 1/4 (1/3.84 measured)
 
 
+def test_busy_flag_is_exactly_the_particles_with_force(coag):
+    """The particle pass sends a particle with no bonded pair now and no force before down the drift-only
+    path by a one-byte flag (Tallies.busy) instead of its F and T rows: after every advance call the flag must
+    be exactly 'F or T is not zero', with both kinds present once contacts formed. A flag left down where F is
+    not zero would leave a stale force for the next call's opening kick (this test fails then); one left up
+    costs only time (the full path with no force gives the same numbers)."""
+    s = box_system(coag)
+    for _ in range(6):
+        s.run(500)
+        a = s.alive
+        forced = ((s.F != 0.0) | (s.T != 0.0)).any(1) & a
+        assert np.array_equal(s.busy, forced)
+    assert s.contacts() > 0 and 0 < int(s.busy.sum()) < int(a.sum())
+    # a rebound: the bond breaks, F = T = 0 after it, and the flag must fall with them
+    r = 1e-6
+    s = System(2, [REF], [-1e-5] * 3, [2e-5] * 3, [False] * 3, dt=1e-11)
+    s.add([[-1.05 * r, 0.0, 0.0], [1.05 * r, 0.0, 0.0]], [[10.0, 0.0, 0.0], [-10.0, 0.0, 0.0]], [r, r], 2500.0)
+    seen = False
+    for _ in range(40):
+        s.run(500)
+        seen = seen or bool(s.busy.any())
+        assert np.array_equal(s.busy, ((s.F != 0.0) | (s.T != 0.0)).any(1))
+    assert seen and s.contacts() == 0 and s.v[0, 0] < 0.0 < s.v[1, 0] and not s.busy.any()
+
+
 def threaded_box(seed=3):
     """More live particles than engine.SERIAL_BELOW (so the kernels really run on all threads): a periodic
     cubic lattice of 2.5 um spheres 20 nm apart with random velocities (sd 0.05 m/s), contacts within
