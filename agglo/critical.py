@@ -10,12 +10,15 @@ reported (``scan``: each speed scanned, slowest first, and whether it stuck) so 
 looked at.
 
 The scan stays inside the speeds :func:`agglo.collide` represents (``agglo.materials.RANGES['speed']``,
-1e-6 .. 1e3 m/s) and inside the small-overlap validity of JKR. Documented results that are not a
-bracket: ``gamma = 0`` (no adhesion) gives ``v_c = v_cn = 0`` with a note (every impact rebounds); an
-estimate below the slowest or above the fastest representable speed (an angle close to 90 degrees), or no
-stick/rebound change in the scan, gives
-``v_c = None`` with a note saying why. ``rtol`` is in [1e-9, 0.5] (a bisection in log speed: below 1e-9
-the bracket approaches float resolution).
+1e-6 .. 1e3 m/s) and inside the small-overlap validity of JKR (:func:`agglo.pair.check_small_overlap`,
+which bounds the overlap by the whole impact speed). Near 90 degrees V0/cos(theta) grows without bound while
+V_C does not (friction, rolling and twisting take up the tangential energy: V_C is about 3.3 m/s at 89.99 and
+at 89.9999 degrees for the default pair): when the default scan would start above the fastest speed
+represented, or above the fastest the overlap bound admits, it starts just below that speed instead and
+extends down as usual. Documented results that are not a bracket: ``gamma = 0`` (no adhesion) gives
+``v_c = v_cn = 0`` with a note (every impact rebounds); an estimate below the slowest representable speed,
+or no stick/rebound change in the scan, gives ``v_c = None`` with a note saying why. ``rtol`` is in
+[1e-9, 0.5] (a bisection in log speed: below 1e-9 the bracket approaches float resolution).
 """
 from __future__ import annotations
 
@@ -88,6 +91,8 @@ def critical_velocity(r1=2.5e-6, r2=2.5e-6, theta=0.0, rtol=1e-3, material=None,
         max(SCAN_LO * v0, v_floor)
     hi = check_range("v_max", v_max, lo, v_ceil, hi_open=False, unit="m/s") if v_max is not None else \
         min(SCAN_HI * v0, v_ceil)
+    if v_min is None and v_max is None and lo >= v_ceil:
+        lo = v_ceil / SCAN_RATIO      # the estimate is above every speed represented: scan down from the top
     if hi <= lo:
         why = (f"no sticking found: the estimate V_C ~ {v0:.3g} m/s is below the slowest impact the model "
                f"represents ({v_floor:g} m/s)") if v0 < v_floor else (
@@ -105,8 +110,14 @@ def critical_velocity(r1=2.5e-6, r2=2.5e-6, theta=0.0, rtol=1e-3, material=None,
             too_fast, grid = v, grid[:k]
             break
     if len(grid) < 2:
-        raise InputError(f"even v = {lo:.3g} m/s exceeds the small-overlap validity of the contact model "
-                         f"for this pair (theta = {theta:g} deg)")
+        # near 90 degrees V0/cos(theta) overestimates V_C (friction, rolling and twisting dissipate the tangential
+        # energy): the default scan then starts below the fastest admitted speed and extends down from there
+        v_ok = fastest_small_overlap(s, hi)
+        if v_min is not None or v_ok / SCAN_RATIO < v_floor:
+            raise InputError(f"even v = {lo:.3g} m/s exceeds the small-overlap validity of the contact model for "
+                             f"this pair (theta = {theta:g} deg): it admits impacts up to {v_ok:.4g} m/s"
+                             + ("; lower v_min" if v_min is not None else "; raise E"))
+        grid = [v_ok / SCAN_RATIO, v_ok]
     out = [sticks(v) for v in grid]
     if v_min is None:                     # extend down until the slowest impact sticks
         for _ in range(12):
@@ -156,6 +167,26 @@ def critical_velocity(r1=2.5e-6, r2=2.5e-6, theta=0.0, rtol=1e-3, material=None,
         single_interval=len(intervals) <= 1, scan=[[v, bool(o)] for v, o in zip(grid, out)], evaluations=n_eval,
         wall_time_s=time.perf_counter() - t0 - compile_s, compile_time_s=compile_s,
         rtol=rtol, dt_at_v_c=dt_vc, note=note)
+
+
+def fastest_small_overlap(s, v_ceil):
+    """The fastest impact speed in (0, v_ceil] that :func:`agglo.pair.check_small_overlap` admits for setup
+    ``s`` (its bound grows with the speed), to 1e-6 relative by bisection in log speed; 0 if none."""
+    def ok(v):
+        try:
+            check_small_overlap(s, v)
+            return True
+        except OverlapTooLarge:
+            return False
+    if ok(v_ceil):
+        return v_ceil
+    a, b = RANGES["speed"][0], v_ceil
+    if not ok(a):
+        return 0.0
+    while b / a - 1.0 > 1e-6:
+        m = math.sqrt(a * b)
+        a, b = (m, b) if ok(m) else (a, m)
+    return a
 
 
 def vcn_vs_angle(angles, **kw):

@@ -50,6 +50,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
+import numpy as np
+
 from .errors import InputError, allowed_range, check_finite, check_range
 from .jit import hot
 
@@ -127,6 +129,12 @@ def check_quantity(kind, name, value):
 def check_radius(name, r):
     """A particle radius in ``RANGES['radius']``."""
     return check_quantity("radius", name, r)
+
+
+def magnitudes(v):
+    """|v| of each row of v (n, 3) of finite numbers, without overflow (1e300 gives 1e300, not inf)."""
+    big = np.abs(v).max(axis=1) if len(v) else np.zeros(0)
+    return big * np.linalg.norm(v / np.where(big > 0, big, 1.0)[:, None], axis=1)
 
 
 def check_speed(name, v):

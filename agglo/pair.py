@@ -38,7 +38,7 @@ from .contact.damping import dry_restitution
 from .contact.jkr import landmarks
 from .errors import InputError, check_finite, check_range
 from .jit import numba_loaded
-from .materials import RANGES, Material, check_radius, check_speed, pair_properties
+from .materials import RANGES, Material, check_radius, check_speed, magnitudes, pair_properties
 from .contact.jkr import delta_of_a
 from .timestep import STEPS_PER_PERIOD, choose_dt, inertia, max_contact_radius
 
@@ -257,8 +257,7 @@ def collide(r1=2.5e-6, r2=2.5e-6, v=0.1, theta=0.0, b=None, material=None, mater
     w1, w2 = _vec("omega1", omega1), _vec("omega2", omega2)
     v_top = RANGES["speed"][1]
     for name, w, r in (("omega1", w1, s.r1), ("omega2", w2, 0.0 if s.wall else s.r2)):
-        big = float(np.abs(w).max())                   # (|omega| from its largest component: no overflow)
-        speed = big * float(np.linalg.norm(w / big)) * r if big > 0.0 else 0.0
+        speed = float(magnitudes(w[None])[0]) * r
         if speed > v_top:                              # a spin whose surface outruns any impact the model takes
             raise InputError(f"{name} = {w.tolist()} rad/s: its surface speed |omega| r = {speed:.3g} m/s is above "
                              f"the allowed {v_top:g} m/s")

@@ -38,9 +38,9 @@ import numpy as np
 from .engine import VIEWS
 from .errors import InputError
 from .io import check_new_or_own, folder_lock, write_json
-from .materials import RANGES
+from .materials import RANGES, magnitudes
 from .output import plots, read_h5, write_h5, write_pvd, write_vtu
-from .scene import SPEED_MAX, magnitudes
+from .scene import SPEED_MAX
 from .state import CHECKPOINT_FIELDS, Particles, Tallies
 
 CHECK = 200

@@ -63,7 +63,7 @@ import sys
 import numpy as np
 
 from .errors import InputError, allowed_range
-from .materials import RANGES
+from .materials import RANGES, magnitudes
 
 COLLISION_MODELS = ("dem", "criterion")
 AXES = {"x": 0, "y": 1, "z": 2}
@@ -101,12 +101,6 @@ def _schema():
 
 
 LISTS = {"materials", "particles", "sources", "walls"}
-
-
-def magnitudes(v):
-    """|v| of each row of v (n, 3) of finite numbers, without overflow (1e300 gives 1e300, not inf)."""
-    big = np.abs(v).max(axis=1) if len(v) else np.zeros(0)
-    return big * np.linalg.norm(v / np.where(big > 0, big, 1.0)[:, None], axis=1)
 
 
 class SceneError(InputError):

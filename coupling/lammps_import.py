@@ -75,7 +75,8 @@ def check_dump_of_deck(src, meta, frames):
             raise InputError(f"{src}: {DUMP} is from another deck than the one exported there last "
                              f"({RAN} holds {ran[:16]!r}, the export {meta['deck_id']!r}); {rerun}")
     from agglo.materials import RANGES
-    from agglo.scene import SPEED_MAX, magnitudes
+    from agglo.materials import magnitudes
+    from agglo.scene import SPEED_MAX
     steps, every = int(meta["steps"]), int(meta["every"])
     want = list(range(0, steps, every)) + [steps]
     got = [st for st, _ in frames]

@@ -323,7 +323,8 @@ def check_state(m, st, step):
     outside the domain than that speed takes a particle in the time run. The kernel reads these arrays
     unchecked, so an index out of range would write outside them."""
     from agglo.run import motion_invariant
-    from agglo.scene import SPEED_MAX, magnitudes
+    from agglo.materials import magnitudes
+    from agglo.scene import SPEED_MAX
     N = len(m.r)
     for k in STATE:
         a = np.asarray(st[k])

@@ -377,11 +377,22 @@ def test_the_api_refuses_values_of_the_wrong_type(kw, needle):
         agglo.Material(E="1e10")
 
 
-def test_critical_near_90_degrees_says_the_estimate_is_above_the_fastest_speed(capsys):
-    """At 89.9999 degrees V0/cos(theta) is far above 1000 m/s: the note said it was below the slowest speed."""
-    assert main(["critical", "--theta", "89.9999", "--rtol", "0.5", "--json"]) == 0
+@pytest.mark.parametrize("theta", ["89.99", "89.9999"])
+def test_critical_near_90_degrees_scans_down_from_the_fastest_admitted_speed(theta, capsys):
+    """Near 90 degrees V0/cos(theta) (80 m/s at 89.99, 2.7e4 at 89.9999) is above the speeds the small-overlap
+    bound admits or the model represents: 89.99 was refused and 89.9999 gave no V_C. The scan now starts below
+    the fastest admitted speed and extends down; its bracket is checked by the pair engine itself."""
+    import agglo
+    from agglo.critical import critical_velocity
+    assert main(["critical", "--theta", theta, "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
-    assert d["v_c"] is None and "is above the fastest impact the model represents (1000 m/s)" in d["note"], d
+    lo, hi = d["bracket"]
+    assert d["single_interval"] and 1.0 < lo < d["v_c"] < hi < 10.0 and hi / lo - 1.0 <= 1e-3, d
+    assert agglo.collide(v=lo, theta=float(theta)).outcome == "stick"
+    assert agglo.collide(v=hi, theta=float(theta)).outcome != "stick"
+    with pytest.raises(agglo.InputError, match=r"exceeds the small-overlap validity .* up to 119(\.\d+)? m/s; "
+                                               r"lower v_min$"):
+        critical_velocity(theta=float(theta), v_min=150.0)
 
 
 def test_resume_and_force_together_are_refused(tmp_path, capsys):

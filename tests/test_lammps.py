@@ -617,8 +617,8 @@ def test_region_walls_key_turns_the_warning_into_a_match(tmp_path):
     decks = {}
     for rw in ("agglo", "lammps2025"):
         out = tmp_path / rw
-        rep = export(W.fibre_impact_scene(0.3, source=str(tmp_path / "f.toml"), region_walls=rw), str(out),
-                     version="2025")
+        export(W.fibre_impact_scene(0.3, source=str(tmp_path / "f.toml"), region_walls=rw), str(out),
+               version="2025")
         deck = (out / "in.agglo").read_text()
         decks[rw] = [ln for ln in deck.splitlines() if not ln.startswith("#") and "agglo_deck_ran.txt" not in ln]
         head = [ln for ln in deck.splitlines() if ln.startswith("#   - ")][0]
