@@ -50,8 +50,8 @@ def drive(s, steps):
             tp = k.pair_pass(s.particles, s.pair_list, s.field, h, s.dt, pw)
             k.add_pair_pass(tp, s.work, s.totals, s.dt)
             t2 = time.perf_counter()
-            wp, vmax2 = k.particle_pass(s.particles, s.pair_list, s.wall_contacts, s.dbuf, s.busy, s.field, s.step, s.dt,
-                                        True, not last, pw)
+            wp, vmax2 = k.particle_pass(s.particles, s.pair_list, s.wall_contacts, s.dbuf, s.busy, s.field, s.step,
+                                        s.dt, True, not last, pw)
             t3 = time.perf_counter()
             s.work[:] += wp * 0.25 * s.dt
             t["check"] += t1 - t0

@@ -74,8 +74,7 @@ def check_dump_of_deck(src, meta, frames):
         if ran != meta["deck_id"]:
             raise InputError(f"{src}: {DUMP} is from another deck than the one exported there last "
                              f"({RAN} holds {ran[:16]!r}, the export {meta['deck_id']!r}); {rerun}")
-    from agglo.materials import RANGES
-    from agglo.materials import magnitudes
+    from agglo.materials import RANGES, magnitudes
     from agglo.scene import SPEED_MAX
     steps, every = int(meta["steps"]), int(meta["every"])
     want = list(range(0, steps, every)) + [steps]

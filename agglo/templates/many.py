@@ -198,7 +198,8 @@ def particle_pass(P, C, W, dbuf, busy, E, step, dt, kick, drift, power):
     The particles go in fixed blocks of PB (prange over blocks): each block has its scratch (no allocation
     per particle or contact), puts its power sum in ``wpart[block]`` and its largest |v|^2 after the drift in
     ``dbuf[block]``; the blocks are summed in order (the same for any thread count). Each particle writes
-    only its own rows. Returns (the summed wall and body-force powers, the largest |v|^2)."""
+    only its own rows. ``busy`` (N) bool holds "F or T not zero" on entry (kick_drift sets it) and on exit:
+    with no bonded pair now and busy down, a particle only drifts, without reading its F and T rows. Returns (the summed wall and body-force powers, the largest |v|^2)."""
     x, v, w, F, T, fb, r, invm, invI = P.x, P.v, P.w, P.F, P.T, P.fb, P.r, P.invm, P.invI
     mat, alive = P.mat, P.alive
     csr_start, csr_idx, csr_sgn, csr_own, pf, pti, ptj, pbond = C.start, C.idx, C.sgn, C.own, C.f, C.ti, C.tj, C.bond
@@ -259,11 +260,9 @@ def particle_pass(P, C, W, dbuf, busy, E, step, dt, kick, drift, power):
                 busy[i] = False
                 continue
             if not (HAS_WALLS or HAS_BODY) and fsum[ib, 6] == 0.0 and not busy[i]:
-                # no force now and none the step before: v and w do not change, F = T = 0 stay; only the
-                # drift (the same numbers as the full kick, without writing v, w, F, T). A free particle (no
-                # listed pair: a bond is always listed and a broken bond's force was zeroed when it broke) has
-                # F = T = 0 already and reads x and v only: most particles of a dilute scene; most listed
-                # particles of a contact-poor state read F and T too.
+                # no force now and none the step before (busy down: F = T = 0): v and w do not change, F = T
+                # = 0 stay; only the drift (the same numbers as the full kick, without writing v, w, F, T), which
+                # reads x, v and the flag: most particles of a dilute or contact-poor scene.
                 v2 = 0.0
                 for k in range(3):
                     x[i, k] = wrap(x[i, k] + v[i, k] * cx, lo[k], Lb[k], periodic[k])
