@@ -199,7 +199,8 @@ def particle_pass(P, C, W, dbuf, busy, E, step, dt, kick, drift, power):
     per particle or contact), puts its power sum in ``wpart[block]`` and its largest |v|^2 after the drift in
     ``dbuf[block]``; the blocks are summed in order (the same for any thread count). Each particle writes
     only its own rows. ``busy`` (N) bool holds "F or T not zero" on entry (kick_drift sets it) and on exit:
-    with no bonded pair now and busy down, a particle only drifts, without reading its F and T rows. Returns (the summed wall and body-force powers, the largest |v|^2)."""
+    with no bonded pair now and busy down, a particle only drifts, without reading its F and T rows.
+    Returns (the summed wall and body-force powers, the largest |v|^2)."""
     x, v, w, F, T, fb, r, invm, invI = P.x, P.v, P.w, P.F, P.T, P.fb, P.r, P.invm, P.invI
     mat, alive = P.mat, P.alive
     csr_start, csr_idx, csr_sgn, csr_own, pf, pti, ptj, pbond = C.start, C.idx, C.sgn, C.own, C.f, C.ti, C.tj, C.bond
