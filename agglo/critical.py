@@ -170,8 +170,9 @@ def critical_velocity(r1=2.5e-6, r2=2.5e-6, theta=0.0, rtol=1e-3, material=None,
 
 
 def fastest_small_overlap(s, v_ceil):
-    """The fastest impact speed in (0, v_ceil] that :func:`agglo.pair.check_small_overlap` admits for setup
-    ``s`` (its bound grows with the speed), to 1e-6 relative by bisection in log speed; 0 if none."""
+    """The fastest impact speed in [RANGES['speed'][0], v_ceil] that :func:`agglo.pair.check_small_overlap`
+    admits for setup ``s`` (its bound grows with the speed), to 1e-6 relative by bisection in log speed; 0 if
+    none."""
     def ok(v):
         try:
             check_small_overlap(s, v)

@@ -63,7 +63,9 @@ def last_run(frames):
 def check_dump_of_deck(src, meta, frames):
     """Refuse a dump that is not the complete run of the deck now in ``src``: the deck's id (printed into
     RAN by LAMMPS when it starts the deck; folders exported before it carry none) must be the export's,
-    the last frame must be at the deck's last step, and each frame's atoms must be those the deck can hold."""
+    the dump must hold every frame the deck writes (steps 0..steps at each output interval), and each frame's
+    atoms must be those the deck can hold, with finite values, radii in agglo's range, positive masses and
+    speeds the contact model takes."""
     rerun = f"rerun the deck (cd {src} && lmp -in in.agglo)"
     if "deck_id" in meta:
         try:
@@ -173,8 +175,9 @@ def import_run(src, out):
     try:
         with open(mpath) as f:
             meta = json.load(f)
-        for key in META_KEYS:
-            meta[key]                                   # (KeyError: a damaged or foreign agglo_export.json)
+        missing = [k for k in META_KEYS if k not in meta] if isinstance(meta, dict) else list(META_KEYS)
+        if missing:                                     # a damaged or foreign agglo_export.json
+            raise KeyError(missing[0])
         frames = read_dump(dpath)
     except (ValueError, KeyError, IndexError, TypeError) as e:  # damaged: truncated, or not numbers where numbers go
         raise InputError(f"{src}: {META} or {DUMP} is damaged ({type(e).__name__}: {str(e)[:80]}); rerun the "

@@ -356,7 +356,11 @@ def test_import_takes_only_the_complete_last_run_of_the_deck_exported_there(tmp_
         f.write("{}")
     _bad(["import", "lammps", out, "--out", str(tmp_path / "r4")], capsys,
          r"agglo_export.json or dump.agglo is damaged")
-    assert not any((tmp_path / f"r{k}").exists() for k in range(1, 5))
+    with open(os.path.join(out, "agglo_export.json"), "w") as f:
+        f.write("[1, 2]")                           # JSON, but not the export's object
+    _bad(["import", "lammps", out, "--out", str(tmp_path / "r5")], capsys,
+         r"agglo_export.json or dump.agglo is damaged \(KeyError")
+    assert not any((tmp_path / f"r{k}").exists() for k in range(1, 6))
 
 
 def test_plate_scene_on_two_ranks_imported(tmp_path, capsys):
