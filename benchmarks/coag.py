@@ -17,6 +17,8 @@ S = max(200, steps/10)); ``--first N``
 times only the first N particles; ``--sub-box F`` only those in the corner cube of edge F L, in that cube,
 periodic, less the few that would overlap across its faces: the same density in a state F^3 the size
 (whether the cost per particle-step depends on the state fitting in a core's cache);
+``--tile K`` times the scene tiled K^3 times instead (agglo only: the same replica as ``--scale``, alone, so that
+``benchmarks/pinned_ab.py --tile`` can compare two checkouts at that size);
 ``--cell-order`` puts the particles in cell order first (agglo only).
 Prints us_per_particle_step, steps, threads, contacts_end, peak_rss_mb, memory per particle and contact.
 ``--repeat R`` runs R rounds, each agglo then LAMMPS (so each ratio is taken from runs a minute apart, not
@@ -202,6 +204,7 @@ def main():
     ap.add_argument("--scale-steps", type=int, help="steps of the tiled scene (default: --steps)")
     ap.add_argument("--first", type=int, help="time only the first N particles of the scene (same box)")
     ap.add_argument("--sub-box", type=float, help="time only the particles of the corner cube of edge F L (0 < F < 1)")
+    ap.add_argument("--tile", type=int, default=1, help="time the scene tiled K^3 times instead (agglo only)")
     ap.add_argument("--cell-order", action="store_true",
                     help="put the particles in cell order first (what a spatial sort would give)")
     ap.add_argument("--renumber", choices=("on", "off"), default="on",
@@ -215,6 +218,8 @@ def main():
         ap.error(f"--repeat {a.repeat}: must be >= 1")
     if a.sub_box is not None and not 0.0 < a.sub_box < 1.0:
         ap.error(f"--sub-box {a.sub_box}: must be in (0, 1)")
+    if a.tile < 1:
+        ap.error(f"--tile {a.tile}: must be >= 1")
     rounds = [one_round(a) for _ in range(a.repeat)]
     res = rounds[-1]
     if a.repeat > 1:
@@ -231,8 +236,8 @@ def one_round(a):
     if a.force_threads:
         import agglo.engine
         agglo.engine.SERIAL_BELOW = 0
-    if a.first or a.sub_box:
-        a.lammps = "off"                  # LAMMPS runs the whole scene file
+    if a.first or a.sub_box or a.tile > 1:
+        a.lammps = "off"                  # LAMMPS runs the scene file as it is
     a.scene = scene_file(a.scene)
     d = dict(np.load(a.scene))
     if a.first:
@@ -244,7 +249,7 @@ def one_round(a):
         d = cell_ordered(d)
     res = dict(scene=os.path.basename(a.scene), steps=a.steps, threads=a.threads, dt=1e-9,
                first=a.first, sub_box=a.sub_box, cell_order=a.cell_order, renumber=a.renumber)
-    ag = time_agglo(d, a.steps, renumber=a.renumber == "on")
+    ag = time_agglo(d, a.steps, a.tile, renumber=a.renumber == "on")
     res.update(agglo=ag, us_per_particle_step=ag["us_per_particle_step"], contacts_end=ag["contacts_end"])
     if a.scale:
         reps = max(2, round((a.scale / len(d["radius"])) ** (1 / 3)))
@@ -282,7 +287,7 @@ def report(a, res):
         print(f"scaled  {sc['N']} particles, {sc['steps']} steps: {sc['us_per_particle_step']:.4f} us/particle-step "
               f"(x{res['growth']:.2f} per particle-step), contacts at end {sc['contacts_end']}")
     if a.lammps == "off":
-        print("lammps  not run (--lammps off, or --first / --sub-box: LAMMPS runs the whole scene)")
+        print("lammps  not run (--lammps off, or --first / --sub-box / --tile: LAMMPS runs the scene file as it is)")
     elif lm is None:
         print("lammps  not run (no lmp on PATH; apt-get install lammps)")
     elif "seconds" in lm:

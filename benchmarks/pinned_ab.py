@@ -1,7 +1,7 @@
 """A/B of two checkouts' many-body engine run at the same time, one on each core, then with the cores
 swapped: a ratio taken from two runs that share the machine's state of the moment.
 
-    python benchmarks/pinned_ab.py ROOT_A ROOT_B [--rounds 2] [--scene dense20k] [--steps 20000]
+    python benchmarks/pinned_ab.py ROOT_A ROOT_B [--rounds 2] [--scene dense20k] [--steps 20000] [--tile K]
 
 Why: on this 2-core VM the same run's time moves by 5-20 % from one minute to the next (other tenants of the
 host share its L3 and memory), more than most single changes are worth, so runs of A and B one after the
@@ -9,7 +9,8 @@ other cannot resolve a few per cent. Here each round runs ``ROOT/benchmarks/coag
 --json`` of A pinned to core 0 and of B pinned to core 1 at once, then A on 1 and B on 0 (a core's own
 speed cancels), each checkout first on ``PYTHONPATH`` and with a kernel cache of its own. The two runs
 share the L3 and the memory bus, so the absolute figures are those of a loaded machine; the ratio B/A is
-the figure. Prints every run (us per particle-step, contacts at the end, energy closure) and the ratio B/A
+the figure. ``--tile K`` runs the scene tiled K^3 times (``coag.py --tile``: 160000 particles of DENSE20K at
+K = 2), where the state no longer fits the L3. Prints every run (us per particle-step, contacts at the end, energy closure) and the ratio B/A
 of each simultaneous pair, then their median. A checkout whose benchmarks/coag.py has another interface
 does not run here.
 """
@@ -24,9 +25,9 @@ import sys
 import tempfile
 
 
-def command(root, scene, steps):
+def command(root, scene, steps, tile):
     return [sys.executable, os.path.join(root, "benchmarks", "coag.py"), "--scene", scene, "--steps", str(steps),
-            "--threads", "1", "--lammps", "off", "--json"]
+            "--threads", "1", "--lammps", "off", "--json"] + (["--tile", str(tile)] if tile > 1 else [])
 
 
 def environment(root):
@@ -35,8 +36,8 @@ def environment(root):
     return dict(os.environ, PYTHONPATH=os.path.abspath(root), AGGLO_CACHE_DIR=str(cache), NUMBA_NUM_THREADS="1")
 
 
-def start(root, core, scene, steps):
-    return subprocess.Popen(command(root, scene, steps), env=environment(root), stdout=subprocess.PIPE,
+def start(root, core, scene, steps, tile):
+    return subprocess.Popen(command(root, scene, steps, tile), env=environment(root), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, preexec_fn=lambda: os.sched_setaffinity(0, {core}))
 
 
@@ -63,13 +64,14 @@ def main():
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--scene", default="dense20k")
     ap.add_argument("--steps", type=int, default=20000)
+    ap.add_argument("--tile", type=int, default=1)
     a = ap.parse_args()
     for root in (a.root_a, a.root_b):
         if not os.path.isfile(os.path.join(root, "benchmarks", "coag.py")):
             print(f"pinned_ab: {root} holds no benchmarks/coag.py: give two checkouts of agglo", file=sys.stderr)
             sys.exit(2)
-    if a.rounds < 1 or a.steps < 1:
-        print("pinned_ab: --rounds and --steps must be at least 1", file=sys.stderr)
+    if a.rounds < 1 or a.steps < 1 or a.tile < 1:
+        print("pinned_ab: --rounds, --steps and --tile must be at least 1", file=sys.stderr)
         sys.exit(2)
     cores = sorted(os.sched_getaffinity(0))
     if len(cores) < 2:
@@ -77,10 +79,11 @@ def main():
         sys.exit(2)
     c0, c1 = cores[:2]
     ratios = []
-    print(f"{a.scene}, {a.steps} steps, 1 thread each; A = {a.root_a}, B = {a.root_b}")
+    tiled = f" tiled {a.tile}^3" if a.tile > 1 else ""
+    print(f"{a.scene}{tiled}, {a.steps} steps, 1 thread each; A = {a.root_a}, B = {a.root_b}")
     for k in range(a.rounds):
         for ca, cb in ((c0, c1), (c1, c0)):
-            procs = [start(a.root_a, ca, a.scene, a.steps), start(a.root_b, cb, a.scene, a.steps)]
+            procs = [start(a.root_a, ca, a.scene, a.steps, a.tile), start(a.root_b, cb, a.scene, a.steps, a.tile)]
             ra, rb = results(procs, (a.root_a, a.root_b))
             ratios.append(rb["us_per_particle_step"] / ra["us_per_particle_step"])
             print(f"  round {k + 1}: A on core {ca} {ra['us_per_particle_step']:.5f} us/particle-step "

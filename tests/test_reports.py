@@ -126,7 +126,8 @@ def test_pinned_ab_refuses_what_it_cannot_run(tmp_path):
     script = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "pinned_ab.py")
     checkout = os.path.join(os.path.dirname(__file__), "..")
     for args, says in (([str(tmp_path), checkout], "holds no benchmarks/coag.py"),
-                       ([checkout, checkout, "--rounds", "0"], "--rounds and --steps must be at least 1")):
+                       ([checkout, checkout, "--rounds", "0"], "--rounds, --steps and --tile must be at least 1"),
+                       ([checkout, checkout, "--tile", "0"], "--rounds, --steps and --tile must be at least 1")):
         p = subprocess.run([sys.executable, script, *args], capture_output=True, text=True, timeout=60)
         assert p.returncode == 2 and p.stdout == ""
         assert len(p.stderr.strip().splitlines()) == 1 and says in p.stderr, p.stderr
