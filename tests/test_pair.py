@@ -9,6 +9,7 @@ import agglo
 from agglo.contact.jkr import contact_radius, force_of_a, landmarks
 from agglo.critical import critical_velocity
 from agglo.materials import Material, pair_properties
+from agglo.pair_layout import RAMP_LEVELS
 from conftest import REF_EN_LAMMPS, REF_VC
 
 
@@ -174,6 +175,29 @@ def test_extreme_cases_run_or_refuse_never_nan():
         assert np.all(np.isfinite(d["v_post"])) and np.all(np.isfinite(d["omega_post"])), c
         assert np.isfinite(r.e_n) and np.isfinite(r.energy["closure_error"]), c
         assert abs(r.energy["closure_error"]) < 1e-3, c
+
+
+@pytest.mark.parametrize("r1,r2,v,theta", [(1e-2, 2.5e-6, 1e-6, 0.0), (1e-2, 2.5e-6, 1e-6, 60.0),
+                                           (1e-4, 2.5e-6, 1e-6, 0.0), (1e-2, 1e-2, 1e-6, 0.0),
+                                           (1e-2, "wall", 1e-6, 0.0)])
+def test_large_slow_bodies_keep_the_overlap_and_the_budget(r1, r2, v, theta):
+    """At the corner of the allowed ranges (radius 1 cm, 1 um/s) the run ends after its first step, at an
+    overlap of about 1e-18 m: below one unit of round-off of the centres' distance (1.7e-18 m at 1 cm). An
+    overlap taken as r1 + r2 - |x2 - x1| then lost its digits and the energy closure was -4.1 of the initial
+    energy. Independent check of the overlap: the first (ramped) step, tau = dt / 2^RAMP_LEVELS, is one
+    kick-drift from first touch under the JKR force at zero overlap, -8/9 F_C with F_C = 3 pi gamma R (the
+    seed's Eq. 2 scales: F/F_C = 4 (a/a0)^3 - 4 (a/a0)^1.5 at (a/a0)^1.5 = 2/3), so the overlap after it is
+    v cos(theta) tau + 8/9 F_C (1/m1 + 1/m2) tau^2 / 2, less the damper's share (a few 1e-6 here)."""
+    r = agglo.collide(r1=r1, r2=r2, v=v, theta=theta)
+    assert r.outcome == "stick" and r.steps == 1, (r.outcome, r.steps)
+    assert abs(r.energy["closure_error"]) < 1e-4, r.energy
+    m = Material()
+    wall = r2 == "wall"
+    R = r1 if wall else r1 * r2 / (r1 + r2)
+    inv_m = sum(1.0 / (4.0 / 3.0 * math.pi * x ** 3 * m.rho) for x in ((r1,) if wall else (r1, r2)))
+    tau = r.dt / 2 ** RAMP_LEVELS
+    expect = v * math.cos(math.radians(theta)) * tau + 0.5 * 8.0 / 9.0 * 3.0 * math.pi * m.gamma * R * inv_m * tau ** 2
+    assert r.max_overlap_m == pytest.approx(expect, rel=1e-4)
 
 
 @pytest.mark.parametrize("wall,v,theta,spin,sel", [

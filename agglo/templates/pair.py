@@ -20,14 +20,22 @@ from agglo.pair_layout import (BREAK_APPROACH, C_A, C_CLOSURE, C_DELTA, C_DHYST,
 
 
 @njit(cache=True)
-def geometry(X, r0, r1, n):
+def geometry(X, Y, r0, r1, n):
+    """Overlap and unit normal (body 0 to body 1) at positions X + Y: X the positions at first touch, Y the
+    displacements since. The overlap is r0 + r1 - |D0 + dD| (D0 = X1 - X0, dD = Y1 - Y0), formed as
+    (r0 + r1 - |D0|) - (2 D0.dD + dD.dD) / (|D0 + dD| + |D0|), so that it keeps its own relative precision:
+    r0 + r1 - |D| from the positions alone loses every digit of the overlap below one unit of round-off of
+    the distance, 1.7e-18 m at a radius of 1 cm."""
     if IS_WALL:                       # plane x = 0, body 0 on the x < 0 side
         n[0], n[1], n[2] = 1.0, 0.0, 0.0
-        return r0 + X[0, 0]
-    d0, d1, d2 = X[1, 0] - X[0, 0], X[1, 1] - X[0, 1], X[1, 2] - X[0, 2]
+        return (r0 + X[0, 0]) + Y[0, 0]
+    a0, a1, a2 = X[1, 0] - X[0, 0], X[1, 1] - X[0, 1], X[1, 2] - X[0, 2]
+    e0, e1, e2 = Y[1, 0] - Y[0, 0], Y[1, 1] - Y[0, 1], Y[1, 2] - Y[0, 2]
+    d0, d1, d2 = a0 + e0, a1 + e1, a2 + e2
     dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    dist0 = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
     n[0], n[1], n[2] = d0 / dist, d1 / dist, d2 / dist
-    return r0 + r1 - dist
+    return (r0 + r1 - dist0) - (2.0 * (a0 * e0 + a1 * e1 + a2 * e2) + e0 * e0 + e1 * e1 + e2 * e2) / (dist + dist0)
 
 @njit(cache=True)
 def set_arms(r0, r1, delta, arm):
@@ -39,12 +47,13 @@ def set_arms(r0, r1, delta, arm):
 
 
 @njit(cache=True)
-def delta_after(X, V, F, invm, r0, r1, tau, Xt, n):
+def delta_after(X, Y, V, F, invm, r0, r1, tau, Yt, n):
+    """The overlap after a drift of tau from displacements Y (see geometry); Yt, n are scratch."""
     for b in range(2):
         s = 1.0 if b == 0 else -1.0
         for d in range(3):
-            Xt[b, d] = X[b, d] + (V[b, d] + s * F[d] * invm[b] * 0.5 * tau) * tau
-    return geometry(Xt, r0, r1, n)
+            Yt[b, d] = Y[b, d] + (V[b, d] + s * F[d] * invm[b] * 0.5 * tau) * tau
+    return geometry(X, Yt, r0, r1, n)
 
 @njit(cache=True)
 def kick(V, W, F, Ti, Tj, invm, invI, h, Vout, Wout):
@@ -111,7 +120,9 @@ def run(X, V, W, invm, invI, rad, p, dt, t_max, max_steps, rec_every, rec, tally
     Wp = np.zeros((2, 3))
     Vs = np.zeros((2, 3))
     Ws = np.zeros((2, 3))
-    Xt = np.zeros((2, 3))
+    Y = np.zeros((2, 3))         # displacements since first touch (X keeps the positions at touch: geometry)
+    Yt = np.zeros((2, 3))
+    Xc = np.zeros((2, 3))
     P1 = np.zeros(NW)
     P2 = np.zeros(NW)
     work = np.zeros(NW)
@@ -121,7 +132,7 @@ def run(X, V, W, invm, invI, rad, p, dt, t_max, max_steps, rec_every, rec, tally
     # the run starts at first touch: bonded, a = a_touch, springs relaxed
     h[L.H_BOND] = 1.0
     h[L.H_A] = p[L.P_ATOUCH]
-    delta = geometry(X, r0, r1, n)
+    delta = geometry(X, Y, r0, r1, n)
     set_arms(r0, r1, delta, arm)
     vn = relative_kinematics(n, arm[0], arm[1], V[0], V[1], W[0], W[1], vs, wr)
     law(p, h, delta, n, vn, vs, vs, wr, wr, 0.0, g)
@@ -144,14 +155,14 @@ def run(X, V, W, invm, invI, rad, p, dt, t_max, max_steps, rec_every, rec, tally
         if vn_now < 0.0:
             tau = min(tau, max(tau_min, BREAK_APPROACH * (delta - dbreak) / -vn_now))
         broke = False
-        if delta_after(X, V, F, invm, r0, r1, tau, Xt, n_tmp) <= dbreak:
+        if delta_after(X, Y, V, F, invm, r0, r1, tau, Yt, n_tmp) <= dbreak:
             # Illinois (regula falsi) on tau in (0, dt]
             a_, b_ = 0.0, tau
-            fa, fb = delta - dbreak, delta_after(X, V, F, invm, r0, r1, tau, Xt, n_tmp) - dbreak
+            fa, fb = delta - dbreak, delta_after(X, Y, V, F, invm, r0, r1, tau, Yt, n_tmp) - dbreak
             side = 0
             for _ in range(100):
                 c_ = (a_ * fb - b_ * fa) / (fb - fa)
-                fc = delta_after(X, V, F, invm, r0, r1, c_, Xt, n_tmp) - dbreak
+                fc = delta_after(X, Y, V, F, invm, r0, r1, c_, Yt, n_tmp) - dbreak
                 if fc > 0.0:
                     a_, fa = c_, fc
                     if side == 1:
@@ -174,12 +185,12 @@ def run(X, V, W, invm, invI, rad, p, dt, t_max, max_steps, rec_every, rec, tally
         kick(Vh, Wh, F, Ti, Tj, invm, invI, 0.5 * tau, Vp, Wp)    # predictor v + a tau for the dampers
         for b in range(2):
             for d in range(3):
-                X[b, d] += Vh[b, d] * tau
+                Y[b, d] += Vh[b, d] * tau
         Vs[:] = V + Vh
         Ws[:] = W + Wh
         vn = relative_kinematics(n_old, arm_old[0], arm_old[1], Vs[0], Vs[1], Ws[0], Ws[1], vs, wr)
         mechanism_powers(g_old, n_old, vn, vs, wr, P1)
-        delta = geometry(X, r0, r1, n)
+        delta = geometry(X, Y, r0, r1, n)
         set_arms(r0, r1, delta, arm)
         relative_kinematics(n, arm[0], arm[1], Vh[0], Vh[1], Wh[0], Wh[1], vsd, wrd)
         vn = relative_kinematics(n, arm[0], arm[1], Vp[0], Vp[1], Wp[0], Wp[1], vs, wr)
@@ -244,7 +255,10 @@ def run(X, V, W, invm, invI, rad, p, dt, t_max, max_steps, rec_every, rec, tally
             break
         if g[L.G_A] > 0.0:
             f = (amax / g[L.G_A]) ** 3
-            spare = free_energy_bound(X, V, W, invm, invI, d_sep) + g[L.G_UN] \
+            for b in range(2):
+                for d in range(3):
+                    Xc[b, d] = X[b, d] + Y[b, d]
+            spare = free_energy_bound(Xc, V, W, invm, invI, d_sep) + g[L.G_UN] \
                 + f * (g[L.G_UT] + g[L.G_UR] + g[L.G_UQ]) - p[L.P_UBREAK]
             if spare < 0.0:
                 status = STICK
@@ -252,6 +266,9 @@ def run(X, V, W, invm, invI, rad, p, dt, t_max, max_steps, rec_every, rec, tally
     tally[T_SLIDE] -= work[W_TF]
     tally[T_ROLL] -= work[W_RD]
     tally[T_TWIST] -= work[W_QD]
+    for b in range(2):
+        for d in range(3):
+            X[b, d] += Y[b, d]
     out[O_STATUS] = status
     out[O_STEPS] = step
     out[O_T] = t
