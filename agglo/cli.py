@@ -23,7 +23,7 @@ import sys
 from .cliargs import Parser, add_material_flags, add_subcommands, materials_from_args, onoff, whole, \
     quantity, radius_or_wall, real_in, vec3
 from .errors import InputError
-from .io import json_text
+from .io import check_new_file, json_text
 
 RTOL_RANGE = "[1e-09, 0.5]"     # the bisection's tolerance, enforced by agglo.critical.critical_velocity (tested)
 
@@ -88,15 +88,7 @@ def _pair_kwargs(a):
 def cmd_collide(a):
     from .pair import collide
     if a.history is not None:           # refused before the collision runs: nothing is created for it
-        folder = os.path.dirname(os.path.abspath(a.history))
-        if not a.history or os.path.isdir(a.history) or not os.path.isdir(folder):
-            why = (" (this is a folder)" if a.history and os.path.isdir(a.history) else
-                   f" ({folder} is not a folder)" if a.history else "")
-            raise InputError(f"--history {a.history!r}: give a file path in an existing folder{why}")
-        if os.path.lexists(a.history):
-            what = "a link (to nothing) of that name exists" if not os.path.exists(a.history) else "the file exists"
-            raise InputError(f"--history {a.history}: {what}; give a new path (agglo never overwrites a file it did "
-                             "not create)")
+        check_new_file(a.history, "--history")
     r = collide(v=a.v, b=a.b, history=bool(a.history), **_pair_kwargs(a))
     if a.history:
         try:
@@ -167,22 +159,24 @@ def cmd_run(a):
     from .scene import Scene
     if a.resume and a.force:
         raise InputError("--resume continues the run in --out and --force starts it again: give one of them")
+    from .io import check_new_or_own
     sc = Scene.load(a.scene)
+    check_new_or_own(a.out)            # a user's folder first: its files are not taken for a run's
     if os.path.exists(os.path.join(a.out, "summary.json")) and not a.resume and not a.force:
         more = " or --resume" if os.path.exists(os.path.join(a.out, "checkpoint.h5")) else ""
         raise InputError(f"--out {a.out} already holds a finished run; give --force to overwrite{more}")
     if (getattr(a, "collisions", None) or sc.collisions) == "criterion":
         from criteria.collisions import run_cli     # the face above both packages: imported only here
         return run_cli(sc, a)
-    if not a.resume:
-        est = sc.dem_cost_estimate()
-        if est > 3600:
-            print(f"warning: the full DEM run of {a.scene} is estimated at {est / 3600:.3g} h on one core "
-                  f"(--collisions criterion runs it with the fitted criterion)", file=sys.stderr, flush=True)
     try:
         r = Runner(sc, a.out, resume=a.resume, progress=not a.quiet)
     except ValueError as e:
         raise InputError(str(e) if str(e).startswith(f"{a.scene}:") else f"{a.scene}: {e}") from None
+    if not a.resume:                   # (after the scene's checks: a refusal is its one line alone)
+        est = sc.dem_cost_estimate()
+        if est > 3600:
+            print(f"warning: the full DEM run of {a.scene} is estimated at {est / 3600:.3g} h on one core "
+                  f"(--collisions criterion runs it with the fitted criterion)", file=sys.stderr, flush=True)
     if not a.quiet:
         rep = r.report
         print(f"scene {rep['scene']}: dt = {rep['dt']:.3e} s ({rep['dt_from']}); models {rep['models']}; "
@@ -333,7 +327,7 @@ def _fill_run(rn):
 
 def _fill_demo(d):
     d.add_argument("--out", default="demo_out", help="output folder (default ./demo_out)")
-    d.add_argument("--quiet", action="store_true")
+    d.add_argument("--quiet", action="store_true", help="no progress line")
     d.set_defaults(func=cmd_demo)
 
 
@@ -398,6 +392,8 @@ def main(argv=None):
         return 2
     except KeyboardInterrupt:           # Ctrl-C: one line, no traceback; written files are whole (atomic writes)
         hint = ""
+        if a.func in (cmd_run, cmd_demo) and not getattr(a, "quiet", True):
+            sys.stderr.write("\n")          # off the progress line (which ends in a carriage return)
         if a.func is cmd_run:
             hint = ("; a scene that writes checkpoints (output.checkpoint_every) goes on from its last one with the "
                     "same command and --resume")

@@ -18,8 +18,9 @@ from contextlib import contextmanager
 
 from .errors import InputError
 
-LOCK_NAME = ".agglo.lock"
-_HELD = {}          # real path -> nesting depth of the folder locks this process holds
+LOCK_NAME = ".agglo.lock"           # the lock of a folder agglo owns: a run, an import, a report
+SHARED_LOCK_NAME = ".agglo-shared.lock"   # the lock of a user's folder agglo writes into (an export, a case)
+_HELD = {}          # (real path, lock name) -> nesting depth of the folder locks this process holds
 
 
 def umask():
@@ -122,10 +123,10 @@ def _jsonable(x):
 _PID_LINE = re.compile(rb"^(\d{1,10}\n)?$")      # what folder_lock writes into its lock file: a pid, or nothing
 
 
-def own_lock(path):
-    """True if folder ``path`` holds a lock file of agglo's: a regular file (not a link) named LOCK_NAME whose
+def own_lock(path, name=LOCK_NAME):
+    """True if folder ``path`` holds a lock file of agglo's: a regular file (not a link) named ``name`` whose
     content is empty or one pid line, as :func:`folder_lock` writes it."""
-    lock = os.path.join(path, LOCK_NAME)
+    lock = os.path.join(path, name)
     try:
         st = os.lstat(lock)
         if not stat.S_ISREG(st.st_mode) or st.st_size > 11:
@@ -146,12 +147,25 @@ def check_new_or_own(path, flag="--out"):
                          "or empty folder: agglo never writes among a user's files")
 
 
+def check_new_file(path, flag):
+    """Refuse (one line, InputError) a path that is empty, a folder, in a folder that does not exist, or where a
+    file or link already is: a command that writes one file there never overwrites one it did not create."""
+    folder = os.path.dirname(os.path.abspath(path)) if path else ""
+    if not path or os.path.isdir(path) or not os.path.isdir(folder):
+        why = (" (this is a folder)" if path and os.path.isdir(path) else
+               f" ({folder} is not a folder)" if path else "")
+        raise InputError(f"{flag} {path!r}: give a file path in an existing folder{why}")
+    if os.path.lexists(path):
+        what = "a link (to nothing) of that name exists" if not os.path.exists(path) else "the file exists"
+        raise InputError(f"{flag} {path}: {what}; give a new path (agglo never overwrites a file it did not create)")
+
+
 def writer_of(path):
     """The pid (text) of the process that holds :func:`folder_lock` on ``path``, or None when none does (or
     ``path`` has no agglo lock file): a reader refuses a folder that a run is still writing."""
     import fcntl
     lock = os.path.join(os.fspath(path), LOCK_NAME)
-    if _HELD.get(os.path.realpath(os.fspath(path))) or not own_lock(path):
+    if _HELD.get((os.path.realpath(os.fspath(path)), LOCK_NAME)) or not own_lock(path):
         return None
     try:
         fd = os.open(lock, os.O_RDONLY | os.O_NOFOLLOW)
@@ -177,7 +191,7 @@ def _flock_or_holder(fd, mode):
 
 
 @contextmanager
-def folder_lock(path):
+def folder_lock(path, shared=False):
     """Create folder ``path`` if needed and hold an exclusive lock on it for the ``with`` block.
 
     The lock is ``fcntl.flock`` (non-blocking) on ``path/.agglo.lock``, which holds the owner's pid; the
@@ -185,10 +199,16 @@ def folder_lock(path):
     another process: :class:`~agglo.errors.InputError` with one line naming the folder and that pid. The
     lock file stays in the folder (removing it would race with the next locker). Re-entrant within a
     process (a nested ``folder_lock`` of a folder already held just runs). Yields the folder's path.
+
+    ``shared``: the folder is a user's that agglo writes some files into (an export's ``--out``, an OpenFOAM
+    case). Its lock is then ``path/.agglo-shared.lock``, which does not mark the folder as agglo's: the
+    ``.agglo.lock`` that :func:`check_new_or_own` accepts is left only by the commands that own the whole
+    folder, so a user's folder an export wrote into is not taken for a run's afterwards.
     """
     import fcntl
     path = os.fspath(path)
-    key = os.path.realpath(path)
+    name = SHARED_LOCK_NAME if shared else LOCK_NAME
+    key = (os.path.realpath(path), name)
     if _HELD.get(key):
         _HELD[key] += 1
         try:
@@ -199,9 +219,12 @@ def folder_lock(path):
     make_folders(path)
     if not os.path.isdir(path):
         raise InputError(f"{path} is not a folder")
-    lock = os.path.join(path, LOCK_NAME)
-    if os.path.lexists(lock) and not own_lock(path):
-        raise InputError(f"{path}: its {LOCK_NAME} was not written by agglo (a link, a folder, or other content); "
+    if shared and (owner := writer_of(path)):
+        raise InputError(f"{path} is being written by another agglo process (pid {owner}); "
+                         "wait for it or choose another folder")
+    lock = os.path.join(path, name)
+    if os.path.lexists(lock) and not own_lock(path, name):
+        raise InputError(f"{path}: its {name} was not written by agglo (a link, a folder, or other content); "
                          "refusing to write into it (choose another folder)")
     try:
         fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o666)

@@ -10,7 +10,14 @@ from agglo.cliargs import add_material_flags, add_subcommands, material_values, 
 from agglo.errors import InputError
 
 
+EXPORT_OPTIONS = dict(openfoam=("case", "cloud", "view", "injection"), lammps=("out", "lammps_version"))
+
+
 def cmd_export(a):
+    other = "lammps" if a.what == "openfoam" else "openfoam"
+    for opt in EXPORT_OPTIONS[other]:   # an option of the other kind would be ignored: refused instead
+        if getattr(a, opt) not in (None, False):
+            raise InputError(f"--{opt.replace('_', '-')} is an option of export {other}, not of export {a.what}")
     if a.what == "openfoam":
         if not a.case or not a.cloud:
             raise InputError("export openfoam needs --case DIR and --cloud NAME")

@@ -610,7 +610,7 @@ def export(scene, out, version=None):
                 insert_steps=sorted(st for st, lst in ins.items() for _ in lst),
                 differences=differ, not_exported=lost)
     check_own_files(out)                     # before the lock file too: a refusal leaves the folder as it was
-    with folder_lock(out):                   # everything above refuses before a file is written
+    with folder_lock(out, shared=True):      # everything above refuses before a file is written
         check_own_files(out)                 # (again under the lock)
         write_text(os.path.join(out, "scene.data"), "\n".join(data) + "\n")
         write_text(os.path.join(out, "in.agglo"), "\n".join(c) + "\n")

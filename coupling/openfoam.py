@@ -29,7 +29,7 @@ from contextlib import contextmanager
 import numpy as np
 
 from agglo.errors import InputError
-from agglo.io import LOCK_NAME, folder_lock, umask, write_text
+from agglo.io import LOCK_NAME, SHARED_LOCK_NAME, folder_lock, umask, write_text
 
 from .foamfile import BANNER, CLASS, dict_text, field_text, positions_text, time_name, write_case_file
 
@@ -293,7 +293,7 @@ def write_cloud(case, cloud, frames, check_mesh=True):
         staged.append((time_name(fr["time"]), x, f))
     for t, _, _ in staged:
         check_replaceable(case, t, cloud, "passiveParticle", "--cloud")
-    with folder_lock(case):
+    with folder_lock(case, shared=True):
         for t, x, f in staged:
             place_cloud(case, t, cloud, x, f)
     return [t for t, _, _ in staged]
@@ -341,7 +341,7 @@ def check_view_target(case):
         return []
     if not os.path.isdir(case):
         raise InputError(f"--case {case} is not a folder")
-    entries = {e for e in os.listdir(case) if e != LOCK_NAME and not _is_stage(case, e)}
+    entries = {e for e in os.listdir(case) if e not in (LOCK_NAME, SHARED_LOCK_NAME) and not _is_stage(case, e)}
     if not entries:
         return []
     mark = os.path.join(case, VIEW_MARK)
@@ -350,7 +350,7 @@ def check_view_target(case):
                          "new or empty folder (nothing written)")
     with open(mark) as fh:
         listed = [ln.rstrip("\n") for ln in fh if ln.strip()]
-    ours = set(listed) | {VIEW_MARK, LOCK_NAME}
+    ours = set(listed) | {VIEW_MARK, LOCK_NAME, SHARED_LOCK_NAME}
     for root, dirs, files in os.walk(case):
         dirs[:] = [d for d in dirs if not (root == case and _is_stage(case, d))]
         for f in files:
@@ -380,7 +380,7 @@ def write_view_case(case, cloud, frames, margin=0.05, injection=None):
     check_view_target(case)
     lo, hi = xs.min(0), xs.max(0)
     pad = np.maximum((hi - lo) * margin, 1e-3 * max(float((hi - lo).max()), 1e-9))
-    with folder_lock(case):
+    with folder_lock(case, shared=True):
         for e in os.listdir(case):                  # a staging folder left by a killed export
             if _is_stage(case, e):
                 shutil.rmtree(os.path.join(case, e), ignore_errors=True)
@@ -478,7 +478,7 @@ def export_run(run_dir, case, cloud, view=False, injection=None):
     if injection:
         if not view:
             last = frames[-1]
-            with folder_lock(case):      # (the mesh was checked above)
+            with folder_lock(case, shared=True):      # (the mesh was checked above)
                 write_injection(case, injection, last["x"], 2 * np.asarray(last["r"]), last["v"], check_mesh=False)
                 if decomposed:           # decomposePar carries no injection fields: each processor's share
                     per = write_injection_decomposed(case, injection, last["x"], 2 * np.asarray(last["r"]),

@@ -410,7 +410,7 @@ def configure(case, lib, cloud="kinematicCloud", material=None, wall_materials=N
     ctext = _read(ctl)
     ctext = re.sub(r"(?m)^\s*libs\s*\([^)]*\)\s*;\n?", "", ctext)
     ctext = ctext.rstrip() + f'\n\nlibs ("{os.path.abspath(lib)}");\n'
-    with folder_lock(case):
+    with folder_lock(case, shared=True):
         write_text(props, text)
         write_text(ctl, ctext)
     return (f"{case}: {cloud} ({SOLVER_CLOUD[app]}, {app}) uses aggloCriterion on wall patches {walls}; particle "

@@ -102,6 +102,8 @@ def test_help():
 
 
 def test_a_finished_run_without_checkpoint_is_not_offered_resume(tmp_path):
+    from agglo.io import LOCK_NAME
+    (tmp_path / LOCK_NAME).write_text("")           # a folder agglo's run wrote (its lock)
     (tmp_path / "summary.json").write_text("{}")
     code, _, err = run("run", os.path.join(EXAMPLES, "coagulation_box.toml"), "--out", str(tmp_path))
     assert code == 2 and "give --force to overwrite" in err and "--resume" not in err, err

@@ -164,6 +164,7 @@ def test_resuming_the_other_models_checkpoint_says_which_model(tmp_path, capsys)
     from agglo.output import write_h5
     out = tmp_path / "o"
     out.mkdir()
+    (out / LOCK_NAME).write_text("")                # a folder agglo's run wrote (its lock)
     write_h5(out / "checkpoint.h5", {"state": dict(x=np.zeros(1), _attrs=dict(version=1, model="criterion"))})
     _refused(["run", "examples/coagulation_box.toml", "--out", out, "--resume"], capsys,
              r"written by the criterion collision model \(resume it with --collisions criterion\)")
@@ -223,7 +224,7 @@ def test_a_run_whose_state_turns_non_finite_stops_in_one_line_and_writes_no_nan(
 
 
 @pytest.mark.parametrize("cmd", [["run", "examples/coagulation_box.toml"],
-                                 ["export", "lammps", "examples/plate_deposition.toml"]])
+                                 ["export", "lammps", "examples/plate_deposition.toml", "--lammps-version", "2025"]])
 def test_an_output_folder_that_cannot_be_made_leaves_no_parents(tmp_path, capsys, cmd):
     """--out new/sub/<a name too long>: the command is refused and new/ and new/sub/ are not left behind."""
     _refused([*cmd, "--out", tmp_path / "new" / "sub" / ("x" * 300)], capsys, r"cannot create the folder .*too long")
@@ -264,3 +265,67 @@ def test_messages_name_the_real_reason(tmp_path, capsys):
     _refused(["export", "openfoam", run, "--case", tmp_path / "v", "--cloud", "c" * 300, "--view"], capsys,
              r"--cloud: a name of 300 characters; at most 200")
     assert sorted(os.listdir(tmp_path)) == ["lnk", "run"]
+
+
+def test_a_users_folder_an_export_wrote_into_is_not_taken_for_a_run(tmp_path, capsys):
+    """export lammps may write its three files into a user's folder (it refuses only to overwrite files of those
+    names it did not write). Its lock there once was the same .agglo.lock a run leaves, so a run into that
+    folder took it for its own, and run --force replaced the user's summary.json. Now an export's lock is
+    .agglo-shared.lock: the run is refused, and first for the right reason (not "a finished run")."""
+    import shutil
+    from agglo.io import SHARED_LOCK_NAME
+    scene = tmp_path / "coagulation_box.toml"
+    examples = os.path.join(os.path.dirname(__file__), "..", "examples")
+    shutil.copy(os.path.join(examples, "coagulation_box.toml"), scene)
+    shutil.copy(os.path.join(examples, "coag_init.npz"), tmp_path / "coag_init.npz")
+    d = _users_folder(tmp_path, "notes.txt")
+    (d / "summary.json").write_text("my summary\n")
+    _refused(["run", scene, "--out", d], capsys, r"holds files agglo did not write")
+    assert main(["export", "lammps", str(scene), "--out", str(d)]) == 0
+    capsys.readouterr()
+    assert (d / SHARED_LOCK_NAME).exists() and not (d / LOCK_NAME).exists() and not own_lock(d)
+    before = _tree(d)
+    for extra in ([], ["--force"], ["--resume"]):
+        _refused(["run", scene, "--out", d, "--quiet"] + extra, capsys, r"holds files agglo did not write")
+    assert _tree(d) == before and (d / "summary.json").read_text() == "my summary\n"
+    # and a second export into the same folder is still allowed (its own files, its own lock)
+    assert main(["export", "lammps", str(scene), "--out", str(d)]) == 0
+
+
+def test_sample_grid_never_overwrites_and_refuses_bad_grids(tmp_path, capsys):
+    """track --sample-grid once wrote over an existing file, crashed (SIGSEGV) on a grid reaching 1e308 m and
+    ended in a traceback on NaN coordinates or a grid larger than the memory. Each bad grid is now one line,
+    exit 2, nothing written; a grid reaching far outside the mesh is sampled (zero outside)."""
+    from coupling import cases
+    from coupling.cases import channel_flow
+    f = cases.CHANNEL
+    case = str(tmp_path / "c")
+    cases.impact_box(case, (0, 0, 0), (f["L"], f["H"], f["Z"]), (4, 4, 4), walls=("ymin",), U=channel_flow)
+    mine = tmp_path / "mine.npz"
+    mine.write_text("keep\n")
+    grid = ["--lo", "0,0,0", "--hi", f"{f['L']},{f['H']},{f['Z']}", "--shape", "4,4,4"]
+    _refused(["track", case, "--sample-grid", mine] + grid, capsys, r"the file exists; give a new path")
+    assert mine.read_text() == "keep\n"
+    g = tmp_path / "g.npz"
+    for lo, hi, shape, says in (("nan,0,0", "1,1,1", "4,4,4", r"--lo nan,0,0: each coordinate must be a finite"),
+                                ("0,0,0", "inf,1,1", "4,4,4", r"--hi inf,1,1: each coordinate must be a finite"),
+                                ("-1e308,0,0", "1e308,1,1", "4,4,4", r"overflows"),
+                                ("0,0,0", "1,1,1", "100000,100000,100000", r"1e\+15 points need about .* GB")):
+        _refused(["track", case, "--sample-grid", g, "--lo", lo, "--hi", hi, "--shape", shape], capsys, says)
+        assert not g.exists()
+    assert main(["track", case, "--sample-grid", str(g), "--lo", "0,0,0", "--hi", "1e308,1e308,1e308",
+                 "--shape", "4,4,4"]) == 0
+    z = np.load(g)
+    assert np.all(np.isfinite(z["u"])) and np.all(z["u"][1:, 1:, 1:] == 0.0)     # all but the corner is outside
+
+
+def test_an_export_option_of_the_other_kind_is_refused(tmp_path, capsys):
+    """Options of export openfoam given to export lammps (and the other way round) were silently ignored."""
+    scene = os.path.join(os.path.dirname(__file__), "..", "examples", "coagulation_box.toml")
+    for extra in (["--case", "c"], ["--cloud", "demCloud"], ["--view"], ["--injection", "inj"]):
+        _refused(["export", "lammps", scene, "--out", tmp_path / "l"] + extra, capsys,
+                 rf"--{extra[0][2:]} is an option of export openfoam, not of export lammps")
+    for extra in (["--out", "o"], ["--lammps-version", "2021"]):
+        _refused(["export", "openfoam", tmp_path / "run", "--case", tmp_path / "c", "--cloud", "demCloud"] + extra,
+                 capsys, rf"--{extra[0][2:]} is an option of export lammps, not of export openfoam")
+    assert os.listdir(tmp_path) == []
