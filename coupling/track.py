@@ -39,6 +39,7 @@ import numpy as np
 from agglo.jit import njit, prange
 
 from agglo.errors import InputError, check_range
+from agglo.io import check_new_file
 from agglo.scene import MAX_GRAVITY
 from criteria.kernel import FIBRE, G_KSTICK, WALL, outcome_scalar
 
@@ -65,6 +66,7 @@ class Mesh:
             nbr = np.array(read_list(os.path.join(pm, "neighbour")), np.int64)
         except ValueError as e:
             raise InputError(f"{pm}: cannot read the mesh ({e}); write it in ASCII (foamFormatConvert)") from None
+        self.lo, self.hi = pts.min(0), pts.max(0)          # the mesh's bounding box
         self.patches = _boundary(os.path.join(pm, "boundary"))
         nf, nc = len(faces), int(owner.max()) + 1
         self.ncells = nc
@@ -101,11 +103,19 @@ class Mesh:
         self.h *= 2.0
 
     def locate(self, x):
-        """Cell of each point (-1 outside the mesh)."""
+        """Cell of each point (-1 outside the mesh). A point outside the mesh's bounding box is -1 at once: no
+        walk starts from it (a walk toward a point far out, 1e308 m say, would step across the faces' planes
+        with overflowing arithmetic)."""
         from scipy.spatial import cKDTree
-        start = cKDTree(self.C).query(x)[1].astype(np.int64)
-        return _walk(np.asarray(x, float).reshape(-1, 3), start, self.C, self.cf_ptr, self.cf_face, self.cf_sign,
-                     self.Cf, self.nf, self.other)
+        x = np.asarray(x, float).reshape(-1, 3)
+        out = np.full(len(x), -1, np.int64)
+        inside = np.nonzero(np.all((x >= self.lo) & (x <= self.hi), axis=1))[0]
+        if len(inside):
+            xi = x[inside]
+            start = cKDTree(self.C).query(xi)[1].astype(np.int64)
+            out[inside] = _walk(xi, start, self.C, self.cf_ptr, self.cf_face, self.cf_sign, self.Cf, self.nf,
+                                self.other)
+        return out
 
 
 def _boundary(path):
@@ -378,7 +388,7 @@ def write_results(res, case, out, cloud="aggloTracked"):
     from agglo.output import write_vtu
     from .foamfile import time_name
     from .openfoam import place_cloud
-    with folder_lock(out), folder_lock(case):
+    with folder_lock(out), folder_lock(case, shared=True):
         n = res["n"]
         fields = {"d": res["d"], "U": res["v"], "active": (res["state"] == ACTIVE).astype(np.int64),
                   "state": res["state"], "patchId": res["patch"], "origId": np.arange(n), "origProcId": np.zeros(n, int)}
@@ -398,11 +408,12 @@ def write_results(res, case, out, cloud="aggloTracked"):
 def sample_grid(case, lo, hi, shape, time=None, out=None):
     """The case's cell velocity on a regular grid (nearest containing cell; 0 outside the mesh) as the npz
     that ``[fluid] flow = "grid"`` takes (origin, spacing, u). Returns the dict; writes ``out`` if given."""
+    lo, hi, shape = np.asarray(lo, float), np.asarray(hi, float), np.asarray(shape, int)
+    check_grid(lo, hi, shape)
+    if out:
+        check_new_file(out, "--sample-grid")
     mesh = Mesh(case)
     U = read_cell_vectors(os.path.join(case, time or first_time(case), "U"), mesh.ncells)
-    lo, hi, shape = np.asarray(lo, float), np.asarray(hi, float), np.asarray(shape, int)
-    if (shape < 2).any() or (hi <= lo).any():
-        raise InputError(f"grid shape {shape.tolist()} needs >= 2 points per axis and hi > lo")
     axes = [np.linspace(lo[k], hi[k], shape[k]) for k in range(3)]
     X = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
     c = mesh.locate(X)
@@ -414,6 +425,33 @@ def sample_grid(case, lo, hi, shape, time=None, out=None):
             with open(tmp, "wb") as fh:
                 np.savez(fh, **res)
     return res
+
+
+GRID_POINT_BYTES = 160      # what sampling holds per grid point at once: its position, the cell search's
+                            # start and result, the velocity, and numpy's temporaries (an estimate)
+
+
+def check_grid(lo, hi, shape):
+    """Refuse (one line) a grid that is not finite, has fewer than 2 points on an axis or hi <= lo, or would
+    not fit in half this machine's memory (GRID_POINT_BYTES a point)."""
+    for name, v in (("--lo", lo), ("--hi", hi)):
+        if not np.isfinite(v).all():
+            raise InputError(f"{name} {','.join(f'{t:g}' for t in v)}: each coordinate must be a finite number [m]")
+    with np.errstate(over="ignore"):
+        span = hi - lo
+    if not np.isfinite(span).all():
+        raise InputError("--hi - --lo overflows: give a grid of finite extent [m]")
+    if (shape < 2).any() or (hi <= lo).any():
+        raise InputError(f"grid shape {shape.tolist()} needs >= 2 points per axis and hi > lo")
+    n = math.prod(int(k) for k in shape)
+    try:
+        avail = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        avail = 2 ** 40
+    if n * GRID_POINT_BYTES > avail / 2:
+        raise InputError(f"--shape {','.join(str(int(k)) for k in shape)}: {n:.3g} points need about "
+                         f"{n * GRID_POINT_BYTES / 1e9:.3g} GB; this machine has {avail / 1e9:.3g} GB, at most half "
+                         "of it may go to the grid")
 
 
 # ---------------------------------------------------------------------- CLI
