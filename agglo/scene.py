@@ -418,8 +418,10 @@ class Scene:
             rho = np.full(len(x), self.materials[mat].rho)
         for i in np.nonzero(~((r >= RADIUS_MIN) & (r <= RADIUS_MAX)))[0][:1]:
             self.err(f"{w}.radius[{i}]", f"{float(r[i]):g} must be in [{RADIUS_MIN:g}, {RADIUS_MAX:g}] m")
-        for i in np.nonzero(~(rho > 0))[0][:1]:
-            self.err(f"{w}.density[{i}]", f"{float(rho[i]):g} must be > 0")
+        rlo, rhi = RANGES["rho"][:2]          # the materials' range: a per-particle density is one too
+        for i in np.nonzero(~((rho >= rlo) & (rho <= rhi)))[0][:1]:
+            self.err(f"{w}.density" if "density" in p else f"{w}.file:density[{i}]",
+                     f"{float(rho[i]):g} must be in [{rlo:g}, {rhi:g}] kg/m^3 ({RANGES['rho'][5]})")
         return dict(x=x, v=v, r=r, rho=rho, mat=mat)
 
     def _parse_walls(self, walls):
