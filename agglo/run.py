@@ -67,6 +67,7 @@ class Runner:
         self.total = scene.max_steps(self.sysm.dt)
         self.n_src = [0] * len(scene.sources)
         self.escaped = 0
+        self.resumed_from = None        # the step of the checkpoint a --resume went on from (summary.json)
         self.frames = []
         self.frame_sha = {}      # frame file -> SHA-256 of its bytes (in the checkpoint: resume checks them)
         self.series = []
@@ -292,7 +293,8 @@ class Runner:
         stats, lab = analyse(s, self.injected())
         E = s.energy()
         summary = dict(scene=self.scene.name, stopped_by=reason, time_s=s.time, steps=s.step, dt=s.dt,
-                       wall_time_s=time.perf_counter() - self.wall0, neighbour_rebuilds=s.rebuilds,
+                       wall_time_s=time.perf_counter() - self.wall0, resumed_from_step=self.resumed_from,
+                       neighbour_rebuilds=s.rebuilds,
                        escaped=self.escaped, **stats, energy=E, selection=self.report)
         with self._writing("summary.json") as p:
             write_json(p, summary)
@@ -381,6 +383,7 @@ class Runner:
             int(meta["rebuilds"])
         s.ke0, s.skin = float(meta["ke0"]), float(meta["skin"])
         self.escaped = int(meta["escaped"])
+        self.resumed_from = s.step
         self.n_src = json.loads(meta["n_src"])
         self.frames = [tuple(f) for f in json.loads(meta["frames"])]
         # the frames before the checkpoint stay: each must be the file the run wrote (checkpoints before the
@@ -397,6 +400,8 @@ class Runner:
             fr = d[key]
             at = fr.pop("_attrs")
             self.series.append(dict(fr, time=float(at["time"]), step=int(at["step"])))
+        if self.progress:
+            self.stream.write(f"resumed from {path} at step {s.step} (t = {s.time:.4e} s)\n")
 
 
 def file_sha256(path):

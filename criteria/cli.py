@@ -130,7 +130,8 @@ def _fill_fit(f):
 
 def _fill_criterion(cr):
     cr.add_argument("--vn", type=quantity("speed"), required=True, help="normal impact speed [m/s]")
-    cr.add_argument("--vt", type=real_in("[0, 1000] m/s"), default=0.0, help="tangential impact speed [m/s]")
+    cr.add_argument("--vt", type=real_in("[0, 1000] m/s"), default=0.0,
+                    help="tangential impact speed [m/s] (default 0: head-on)")
     cr.add_argument("--r1", type=quantity("radius"), default=2.5e-6, help="radius of particle 1 [m] (default 2.5e-6)")
     cr.add_argument("--r2", type=radius_or_wall, default=2.5e-6,
                     help="radius of particle 2 [m], 'wall' or 'fibre:RC' (a fibre of radius RC [m], impacts normal "

@@ -295,6 +295,7 @@ def test_resume_after_sigkill_equals_uninterrupted(tmp_path):
         assert full["_attrs"][k] == cut["_attrs"][k], k
     a, b = json.load(open(tmp_path / "full" / "summary.json")), json.load(open(out / "summary.json"))
     assert a["energy"] == b["energy"] and a["contacts"] == b["contacts"] > 0
+    assert a["resumed_from_step"] is None and b["resumed_from_step"] == second     # (its wall time is its own)
 
 
 def test_leftover_part_file_of_a_killed_write_is_removed(ckpt, tmp_path):
