@@ -164,10 +164,27 @@ def mpi_launcher(lmp):
     return [exe] + (["--allow-run-as-root"] if "open mpi" in banner or "openrte" in banner else [])
 
 
+def coag_lmp():
+    """(path, banner date) of a LAMMPS 29 Sep 2021 build for the COAG deck, or (None, what was found instead).
+    The deck's damping (tsuji with JKR) is refused by later releases ("Cannot use tsuji model with a cohesive
+    normal model"), so PATH's lmp is taken only if it is that generation; else Debian's /usr/bin/lmp."""
+    from coupling.lammps import lammps_version
+    seen = []
+    for c in dict.fromkeys(p for p in (shutil.which("lmp"), shutil.which("lmp_serial"), "/usr/bin/lmp") if p):
+        if not os.path.isfile(c):
+            continue
+        v = lammps_version(c)
+        if v and v[0] == "2021":
+            return c, v[1]
+        seen.append(f"{c} ({v[1] if v else 'no version banner'})")
+    return None, ", ".join(seen)
+
+
 def time_lammps(npz, steps, threads):
-    lmp = shutil.which("lmp") or shutil.which("lmp_serial")
+    lmp, found = coag_lmp()
     if not lmp:
-        return None
+        return dict(error=f"the COAG deck needs LAMMPS 29 Sep 2021 (Debian's package lammps, /usr/bin/lmp); found "
+                          f"{found}") if found else None
     d = np.load(npz)
     with tempfile.TemporaryDirectory() as tmp:
         data = os.path.join(tmp, "scene.data")
@@ -291,8 +308,8 @@ def report(a, res):
     elif lm is None:
         print("lammps  not run (no lmp on PATH; apt-get install lammps)")
     elif "seconds" in lm:
-        print(f"lammps  {lm['us_per_particle_step']:.4f} us/particle-step ({lm['seconds']:.2f} s), contacts at end "
-              f"{lm['contacts_end']}; agglo/lammps = {res['ratio_agglo_over_lammps']:.2f}")
+        print(f"lammps  {lm['us_per_particle_step']:.4f} us/particle-step on {a.threads} rank(s) ({lm['seconds']:.2f} s), "
+              f"contacts at end {lm['contacts_end']}; agglo/lammps = {res['ratio_agglo_over_lammps']:.2f}")
     else:
         print(f"lammps  failed: {lm['error']}")
     if "lammps_best" in res:

@@ -89,7 +89,7 @@ def render(rows, meta):
     lines = [f"Microseconds per particle-step on this machine ({meta['machine']}), medians of {meta['repeat']} "
              f"rounds, each ratio the median of the ratios taken within one invocation; made by "
              f"`python benchmarks/speed_table.py --repeat {meta['repeat']}{' --quick' if meta.get('quick') else ''} "
-             f"--write README.md` on {meta['date']} "
+             f"--write {meta.get('write', 'README.md')}` on {meta['date']} "
              f"({meta['minutes']:.0f} min).", "", head, "|" + "---|" * 9]
     for r in rows:
         best = f"{fmt(r['best'])} ({r['best_ranks']} rank{'s' if r['best_ranks'] != 1 else ''})" \
@@ -124,10 +124,11 @@ def cpu_model():
     return platform.processor() or platform.machine()
 
 
-def lammps_on_path():
-    from coupling.lammps import lammps_version
-    v = lammps_version("lmp") if shutil.which("lmp") else None
-    return v[1] if v else None
+def coag_lammps():
+    """The banner date of the LAMMPS that coag.py runs (its coag_lmp), or None."""
+    from coag import coag_lmp
+    lmp, date = coag_lmp()
+    return date if lmp else None
 
 
 def main():
@@ -142,7 +143,7 @@ def main():
         ap.error(f"--write {a.write}: no such file")
     repeat = 1 if a.quick else a.repeat
     t0 = time.time()
-    coag_version = lammps_on_path()
+    coag_version = coag_lammps()
     coag = {(scene, t): [] for _, scene, _ in COAG_ROWS for t in (1, 2)}
     deposit = []
     for k in range(repeat):
@@ -170,7 +171,8 @@ def main():
                      ratio_best=median(deposit, "ratio_best"), agglo_contacts=median(deposit, "contacts"),
                      lammps_contacts=None, rounds1=each(deposit, "ratio1"), rounds_best=each(deposit, "ratio_best")))
     meta = dict(machine=f"{os.cpu_count()} cores, {cpu_model()}", repeat=repeat,
-                date=time.strftime("%Y-%m-%d"), minutes=(time.time() - t0) / 60, quick=a.quick)
+                date=time.strftime("%Y-%m-%d"), minutes=(time.time() - t0) / 60, quick=a.quick,
+                write=os.path.basename(a.write) if a.write else "README.md")
     table = render(rows, meta)
     print(table)
     if a.write:
