@@ -392,8 +392,8 @@ def main(argv=None):
         return 2
     except KeyboardInterrupt:           # Ctrl-C: one line, no traceback; written files are whole (atomic writes)
         hint = ""
-        if a.func in (cmd_run, cmd_demo) and not getattr(a, "quiet", True):
-            sys.stderr.write("\n")          # off the progress line (which ends in a carriage return)
+        if "agglo.run" in sys.modules:     # off a run's progress line (it ends in a carriage return)
+            sys.modules["agglo.run"].close_progress_line()
         if a.func is cmd_run:
             hint = ("; a scene that writes checkpoints (output.checkpoint_every) goes on from its last one with the "
                     "same command and --resume")

@@ -44,6 +44,7 @@ from .scene import SPEED_MAX
 from .state import CHECKPOINT_FIELDS, Particles, Tallies
 
 CHECK = 200
+OPEN_LINES = set()       # the streams whose last write is a progress line without its newline (close_progress_line)
 CHECKPOINT_VERSION = 3   # 3: contact layout from the laws' declarations (agglo/contact/layout.py); the id map
 ETA_AFTER_S = 3.0        # seconds of measured stepping before the first ETA
 # the state's arrays (agglo/state.py CHECKPOINT_FIELDS), under their System names (agglo.engine.VIEWS), and the
@@ -246,6 +247,7 @@ class Runner:
         self.last_print = now
         self.stream.write("\r" + self.progress_line(now, reason) + "   ")
         self.stream.flush()
+        OPEN_LINES.add(self.stream)
 
     # ------------------------------------------------------------------ outputs
     def _frame(self):
@@ -289,7 +291,7 @@ class Runner:
         s = self.sysm
         self._print(reason)
         if self.progress:
-            self.stream.write("\n")
+            close_progress_line()
         stats, lab = analyse(s, self.injected())
         E = s.energy()
         summary = dict(scene=self.scene.name, stopped_by=reason, time_s=s.time, steps=s.step, dt=s.dt,
@@ -402,6 +404,15 @@ class Runner:
             self.series.append(dict(fr, time=float(at["time"]), step=int(at["step"])))
         if self.progress:
             self.stream.write(f"resumed from {path} at step {s.step} (t = {s.time:.4e} s)\n")
+
+
+def close_progress_line():
+    """End the progress line a run left open (it ends in a carriage return, no newline), so that what is written
+    next, such as Ctrl-C's message, starts a line of its own; nothing when no line is open."""
+    for st in OPEN_LINES:
+        st.write("\n")
+        st.flush()
+    OPEN_LINES.clear()
 
 
 def file_sha256(path):

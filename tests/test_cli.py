@@ -126,6 +126,16 @@ def test_ctrl_c_is_one_line_and_exit_130(monkeypatch, capsys):
     err = capsys.readouterr().err
     assert len(err.splitlines()) == 1 and "--resume" in err, err
 
+    def interrupted_mid_run(a):         # as a run's progress line leaves stderr: no newline yet
+        import agglo.run
+        sys.stderr.write("\r t = 1e-06 s  step 10/100   ")
+        agglo.run.OPEN_LINES.add(sys.stderr)
+        raise KeyboardInterrupt
+    monkeypatch.setattr(cli, "cmd_run", interrupted_mid_run)
+    assert main(["run", os.path.join(EXAMPLES, "coagulation_box.toml")]) == 130
+    err = capsys.readouterr().err
+    assert err.startswith("\r t = 1e-06 s  step 10/100   \nagglo: interrupted; ") and err.count("\n") == 2, err
+
 
 def test_impact_parameter_and_spin_flags(capsys):
     assert main(["collide", "--v", "0.3", "--b", "2.5e-6", "--omega1", "0,0,1e5", "--json"]) == 0
