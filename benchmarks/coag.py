@@ -308,8 +308,9 @@ def report(a, res):
     elif lm is None:
         print("lammps  not run (no lmp on PATH; apt-get install lammps)")
     elif "seconds" in lm:
-        print(f"lammps  {lm['us_per_particle_step']:.4f} us/particle-step on {a.threads} rank(s) ({lm['seconds']:.2f} s), "
-              f"contacts at end {lm['contacts_end']}; agglo/lammps = {res['ratio_agglo_over_lammps']:.2f}")
+        print(f"lammps  {lm['us_per_particle_step']:.4f} us/particle-step on {a.threads} rank(s) "
+              f"({lm['seconds']:.2f} s), contacts at end {lm['contacts_end']}; "
+              f"agglo/lammps = {res['ratio_agglo_over_lammps']:.2f}")
     else:
         print(f"lammps  failed: {lm['error']}")
     if "lammps_best" in res:

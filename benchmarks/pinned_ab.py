@@ -10,8 +10,8 @@ other cannot resolve a few per cent. Here each round runs ``ROOT/benchmarks/coag
 speed cancels), each checkout first on ``PYTHONPATH`` and with a kernel cache of its own. The two runs
 share the L3 and the memory bus, so the absolute figures are those of a loaded machine; the ratio B/A is
 the figure. ``--tile K`` runs the scene tiled K^3 times (``coag.py --tile``: 160000 particles of DENSE20K at
-K = 2), where the state no longer fits the L3. Prints every run (us per particle-step, contacts at the end, energy closure) and the ratio B/A
-of each simultaneous pair, then their median. A checkout whose benchmarks/coag.py has another interface
+K = 2), where the state no longer fits the L3. Prints every run (us per particle-step, contacts at the end,
+energy closure) and the ratio B/A of each simultaneous pair, then their median. A checkout whose benchmarks/coag.py has another interface
 does not run here.
 """
 import argparse
