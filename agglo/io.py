@@ -147,6 +147,15 @@ def check_new_or_own(path, flag="--out"):
                          "or empty folder: agglo never writes among a user's files")
 
 
+def physical_memory():
+    """Bytes of this machine's physical memory (2^40 where the system does not say): what a size check of a
+    scene's or a grid's arrays compares with."""
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 2 ** 40
+
+
 def check_new_file(path, flag):
     """Refuse (one line, InputError) a path that is empty, a folder, in a folder that does not exist, or where a
     file or link already is: a command that writes one file there never overwrites one it did not create."""

@@ -63,6 +63,7 @@ import sys
 import numpy as np
 
 from .errors import InputError, allowed_range
+from .io import physical_memory
 from .materials import RANGES, magnitudes
 
 COLLISION_MODELS = ("dem", "criterion")
@@ -593,10 +594,7 @@ class Scene:
 
     def _check_memory(self):
         need = self.memory_needed()
-        try:
-            avail = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-        except (ValueError, OSError, AttributeError):
-            avail = 2 ** 40
+        avail = physical_memory()
         if need > avail / 2:
             n_src = [s["count"] for s in self.sources]
             what = "particles" if sum(n_src) <= self.capacity / 2 else f"sources[{int(np.argmax(n_src))}].count"

@@ -39,7 +39,7 @@ import numpy as np
 from agglo.jit import njit, prange
 
 from agglo.errors import InputError, check_range
-from agglo.io import check_new_file
+from agglo.io import check_new_file, physical_memory
 from agglo.scene import MAX_GRAVITY
 from criteria.kernel import FIBRE, G_KSTICK, WALL, outcome_scalar
 
@@ -444,10 +444,7 @@ def check_grid(lo, hi, shape):
     if (shape < 2).any() or (hi <= lo).any():
         raise InputError(f"grid shape {shape.tolist()} needs >= 2 points per axis and hi > lo")
     n = math.prod(int(k) for k in shape)
-    try:
-        avail = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        avail = 2 ** 40
+    avail = physical_memory()
     if n * GRID_POINT_BYTES > avail / 2:
         raise InputError(f"--shape {','.join(str(int(k)) for k in shape)}: {n:.3g} points need about "
                          f"{n * GRID_POINT_BYTES / 1e9:.3g} GB; this machine has {avail / 1e9:.3g} GB, at most half "
