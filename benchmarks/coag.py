@@ -10,14 +10,16 @@ LAMMPS deck runs (JKR breaking at the force minimum, tsuji-type damping used lit
 spring, twisting on, rolling off), dt = 1e-9 s. The JIT is warmed (and cached) before timing. When ``lmp``
 is on the PATH (Debian package ``lammps``) the same steps run in LAMMPS here (on 1 .. --threads MPI ranks) and
 the ratios to the same rank count and to LAMMPS's best are printed.
-``--scale N`` also times an N-particle replica (the scene tiled) for the cost-growth figure, over the same
+``--scale N`` also times an N-particle replica for the cost-growth figure (the periodic cube tiled a x b x c
+times, a b c = N / the scene's particles rounded, the most nearly cubic such shape: 2 x 2 x 2 for 160000 from
+20000, 1 x 2 x 5 for 200000), over the same
 steps as the scene (each tile runs the scene's own trajectory, so both sizes are timed on the same states;
 ``--scale-steps S`` times the replica over S steps instead, as releases before this one did with
 S = max(200, steps/10)); ``--first N``
 times only the first N particles; ``--sub-box F`` only those in the corner cube of edge F L, in that cube,
 periodic, less the few that would overlap across its faces: the same density in a state F^3 the size
 (whether the cost per particle-step depends on the state fitting in a core's cache);
-``--tile K`` times the scene tiled K^3 times instead (agglo only: the same replica as ``--scale``, alone, so that
+``--tile K`` times the scene tiled K^3 times instead (agglo only: the replica of ``--scale`` for K^3 tiles, alone, so that
 ``benchmarks/pinned_ab.py --tile`` can compare two checkouts at that size);
 ``--cell-order`` puts the particles in cell order first (agglo only).
 Prints us_per_particle_step, steps, threads, contacts_end, peak_rss_mb, memory per particle and contact.
@@ -44,18 +46,33 @@ sys.path.insert(0, DATA)
 from gen_scene import scene_file  # noqa: E402  (benchmarks/data/gen_scene.py)
 
 
+def tiling(k):
+    """The most nearly cubic (a, b, c), a <= b <= c, with a b c = k: the periodic cube tiled a x b x c times
+    holds exactly k times the scene (k = 10: 1 x 2 x 5, so that 200000 particles are 200000)."""
+    best = None
+    for a in range(1, k + 1):
+        for b in range(a, k + 1):
+            if k % (a * b) == 0 and k // (a * b) >= b:
+                t = (a, b, k // (a * b))
+                if best is None or t[2] / t[0] < best[2] / best[0]:
+                    best = t
+    return best
+
+
 def build(d, reps=1, sel=None, renumber=True):
+    """The benchmark's System for scene ``d``; ``reps`` an int K tiles the periodic cube K^3 times, a triple
+    (a, b, c) a x b x c times (each tile runs the scene's own trajectory)."""
     import agglo
     from agglo.contact import DEFAULT_SELECTION
     from agglo.engine import System
     L = float(d["L"])
     x, v, r, rho = d["x"], d["v"], d["radius"], d["density"]
-    if reps > 1:                          # tile the cube reps^3 times
-        sh = np.array([[i, j, k] for i in range(reps) for j in range(reps) for k in range(reps)]) * L
+    shape = (reps,) * 3 if np.isscalar(reps) else tuple(reps)
+    if shape != (1, 1, 1):                # tile the cube
+        sh = np.array([[i, j, k] for i in range(shape[0]) for j in range(shape[1]) for k in range(shape[2])]) * L
         x = (x[None] + sh[:, None]).reshape(-1, 3)
         v, r, rho = (np.tile(a, (len(sh),) + (1,) * (a.ndim - 1)) for a in (v, r, rho))
-        L *= reps
-    s = System(len(r), [agglo.Material()], [0, 0, 0], [L] * 3, [True] * 3,
+    s = System(len(r), [agglo.Material()], [0, 0, 0], [L * n for n in shape], [True] * 3,
                sel={**DEFAULT_SELECTION, "rolling": "none", **(sel or {})}, break_at="pulloff_force",
                dt=1e-9, skin=5e-7, renumber=renumber)     # as a scene's system; off keeps the file's order
     s.add(x, v, r, rho)
@@ -269,8 +286,9 @@ def one_round(a):
     ag = time_agglo(d, a.steps, a.tile, renumber=a.renumber == "on")
     res.update(agglo=ag, us_per_particle_step=ag["us_per_particle_step"], contacts_end=ag["contacts_end"])
     if a.scale:
-        reps = max(2, round((a.scale / len(d["radius"])) ** (1 / 3)))
+        reps = tiling(max(2, round(a.scale / len(d["radius"]))))
         res["scaled"] = time_agglo(d, a.scale_steps or a.steps, reps, renumber=a.renumber == "on")
+        res["scaled"]["tiles"] = reps
         res["growth"] = res["scaled"]["us_per_particle_step"] / ag["us_per_particle_step"]
     res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     # LAMMPS on 1 .. threads MPI ranks; its best is the figure to beat (two ranks are not always faster)
@@ -301,7 +319,7 @@ def report(a, res):
           f"peak RSS {res['peak_rss_mb']:.0f} MB")
     if "scaled" in res:
         sc = res["scaled"]
-        print(f"scaled  {sc['N']} particles, {sc['steps']} steps: {sc['us_per_particle_step']:.4f} us/particle-step "
+        print(f"scaled  {sc['N']} particles ({'x'.join(map(str, sc['tiles']))} tiles), {sc['steps']} steps: {sc['us_per_particle_step']:.4f} us/particle-step "
               f"(x{res['growth']:.2f} per particle-step), contacts at end {sc['contacts_end']}")
     if a.lammps == "off":
         print("lammps  not run (--lammps off, or --first / --sub-box / --tile: LAMMPS runs the scene file as it is)")

@@ -2,7 +2,7 @@
 
     python benchmarks/pair_pass_cost.py [S] [R] [K]    # defaults 20000 steps first, 5 rounds, K = 1
 
-(K: the scene tiled K^3 times, as ``coag.py --scale`` does for the cost-growth figure.)
+(K: the scene tiled K^3 times, as ``coag.py --tile K`` tiles it; 160000 particles at K = 2.)
 
 1. ``pair_pass`` as ``advance`` calls it inside a step (``power`` 2: the stored forces' power first), and
    without that power (``power`` 0), each 50 calls with the pair rows restored before each set (the

@@ -3,7 +3,7 @@ state, on one thread:
 
     python benchmarks/particle_floor.py [S] [R] [K]    # defaults 20000 steps first, 5 rounds, K = 1
 
-(K: the scene tiled K^3 times, as ``coag.py --scale`` does for the cost-growth figure.)
+(K: the scene tiled K^3 times, as ``coag.py --tile K`` tiles it; 160000 particles at K = 2.)
 
 1. ``particle_pass`` as ``advance`` calls it inside a run (closing kick, the next opening kick and drift,
    the stored forces' power), 50 calls a round;

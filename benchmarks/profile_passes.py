@@ -8,7 +8,7 @@ pass (the same calls, in the same order, as the engine's ``advance``; the Python
 step, printed as ``overhead``), so each pass is timed on its own with ``time.perf_counter``; the list
 rebuilds are timed around ``System.rebuild``. ``--laws normal`` switches sliding and twisting off (JKR and
 damping only) to show what the tangential laws cost. ``--reps K`` runs the scene tiled K^3 times (as
-``coag.py --scale`` does for the cost-growth figure). Prints us per particle-step of each part, the
+``coag.py --tile K`` does). Prints us per particle-step of each part, the
 number of listed pairs and of bonded pairs at the end.
 """
 import argparse
@@ -82,7 +82,7 @@ def main():
     ap.add_argument("--renumber", choices=("on", "off"), default="on", help="renumber in cell order at list builds")
     ap.add_argument("--bonded-first", choices=("on", "off"), default="on",
                     help="list the bonded pairs first at each build (System.bonded_first)")
-    ap.add_argument("--reps", type=int, default=1, help="tile the scene reps^3 times (coag.py --scale)")
+    ap.add_argument("--reps", type=int, default=1, help="tile the scene reps^3 times (coag.py --tile)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     for name, v, least in (("--steps", a.steps, 1), ("--threads", a.threads, 1), ("--after", a.after, 0),

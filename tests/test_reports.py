@@ -194,3 +194,36 @@ def test_pinned_ab_says_which_run_failed(tmp_path):
     p = subprocess.run([sys.executable, script, str(bad), str(slow)], capture_output=True, text=True, timeout=30)
     assert p.returncode == 1
     assert p.stderr.strip() == f"pinned_ab: {bad}: coag.py exited 1: broken on purpose", p.stderr
+
+
+def test_the_growth_replica_holds_exactly_the_asked_particles_and_runs_each_tiles_own_trajectory():
+    """benchmarks/coag.py --scale N tiles the periodic cube a x b x c times with a b c = N / the scene's count
+    (1 x 2 x 5 for 200000 from DENSE20K's 20000; 2 x 2 x 2 for 160000), so the growth figure is taken at the
+    size asked. Each tile of a periodic tiling then runs the scene's own trajectory: after 300 steps of a
+    corner cube of DENSE20K tiled 1 x 2 x 5, every tile's particles sit where the scene's own are, shifted by
+    the tile's offset, and the replica holds ten times the scene's contacts."""
+    import os
+    import sys
+    import numpy as np
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
+    from coag import build, scene_file, sub_box, tiling
+    assert tiling(10) == (1, 2, 5) and tiling(8) == (2, 2, 2) and tiling(1) == (1, 1, 1) and tiling(7) == (1, 1, 7)
+    for k in range(1, 65):
+        a, b, c = tiling(k)
+        assert a * b * c == k and a <= b <= c
+    d = sub_box(dict(np.load(scene_file("dense20k"))), 0.5)
+    n, L = len(d["radius"]), float(d["L"])
+    one, many = build(d), build(d, tiling(10))
+    assert len(many.r) == 10 * n
+    one.run(300)
+    many.run(300)
+    assert one.contacts() > 5 and many.contacts() == 10 * one.contacts()
+    x1 = one.x[one.slot_of(np.arange(n))]
+    xm = many.x[many.slot_of(np.arange(10 * n))].reshape(10, n, 3)
+    shift = np.array([[i, j, k] for i in range(1) for j in range(2) for k in range(5)]) * L
+    dx = xm - shift[:, None] - x1[None]
+    dx -= L * np.round(dx / L)            # a particle that left the scene's cube came back through the far face
+    step = one.x - d["x"][one.ids]
+    moved = np.abs(step - L * np.round(step / L)).max()
+    assert moved > 1e-3 * d["radius"].min()           # the particles did move
+    assert np.abs(dx).max() <= 1e-9 * d["radius"].min(), np.abs(dx).max()
