@@ -428,6 +428,7 @@ class Scene:
     def _parse_walls(self, walls):
         from . import walls as W
         self.walls, self.wall_mats = [], []
+        origin = []                      # (entry, type) of each wall row
         for k, wl in enumerate(walls):
             w = f"walls[{k}]"
             t = self.choice(f"{w}.type", self.need(wl, "type", w), ("plane", "box", "cylinder"))
@@ -446,8 +447,24 @@ class Scene:
                 rows = [W.cylinder(self.vec(f"{w}.point", self.need(wl, "point", w)),
                                    self.unit(f"{w}.axis", self.need(wl, "axis", w)),
                                    self.radius(f"{w}.radius", self.need(wl, "radius", w)))]
+            self.refuse_a_wall_twice(k, t, rows, origin)
             self.walls += rows
             self.wall_mats += [self.matof(w, wl)] * len(rows)
+            origin += [(k, t)] * len(rows)
+
+    def refuse_a_wall_twice(self, k, kind, rows, origin):
+        """A plane (a box's face) or cylinder that coincides with one listed before (same side of the same
+        plane, or the same axis line and radius) is refused: listed twice, it would push twice."""
+        from . import walls as W
+        for row in rows:
+            for q, old in enumerate(self.walls):
+                if W.same_wall(row, old):
+                    j, jkind = origin[q]
+                    this = "a face of this box is" if kind == "box" else "it is"
+                    that = f"a face of walls[{j}]" if jkind == "box" else f"walls[{j}]"
+                    what = "plane" if row[0] == W.PLANE else "cylinder"
+                    self.err(f"walls[{k}]", f"{this} the same {what} as {that}: a wall listed twice pushes "
+                                            "twice; list each wall once")
 
     def unit(self, key, v):
         a = self.vec(key, v)

@@ -69,6 +69,23 @@ def box(lo, hi):
     return out
 
 
+def same_wall(a, b, tol=1e-12):
+    """Whether two wall rows are one wall: two planes with the same unit normal and offset n . point (the
+    same side of the same plane), or two cylinders with the same radius and axis line (the axis up to its
+    sign; the second point's distance from the first axis). ``tol`` is relative: to 1 for the directions, to
+    the points' and radii's size for the lengths."""
+    if a[0] != b[0]:
+        return False
+    pa, na, pb, nb = a[1:4], a[4:7], b[1:4], b[4:7]
+    size = max(np.abs(pa).max(), np.abs(pb).max(), a[7], b[7])
+    if a[0] == PLANE:
+        return np.abs(na - nb).max() <= tol and abs(na @ pa - nb @ pb) <= tol * size
+    sign = 1.0 if na @ nb > 0.0 else -1.0
+    off = (pb - pa) - ((pb - pa) @ na) * na
+    return (np.abs(na - sign * nb).max() <= tol and abs(a[7] - b[7]) <= tol * size
+            and np.linalg.norm(off) <= tol * size)
+
+
 REGION_WALL_MODES = ("agglo", "lammps2025")     # [models] region_walls: see lammps_region_wall
 
 

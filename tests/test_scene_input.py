@@ -133,6 +133,15 @@ CASES = [
      "-inf must be a finite number; the allowed range is [1e-09, 0.01] m"),
     ([(W0 + ("radius",), 1e-6)], "walls[0].radius", "not used by a plane"),
     ([(W0 + ("type",), "sphere")], "walls[0].type", "choose"),
+    ([(("walls",), [BASE["walls"][0], dict(BASE["walls"][0], point=[4e-5, 1e-5, 3e-5])])], "walls[1]",
+     "it is the same plane as walls[0]: a wall listed twice pushes twice"),
+    ([(("walls",), [BASE["walls"][1], dict(BASE["walls"][1], point=[2e-5, 3e-5, 7e-5], axis=[0.0, 0.0, -2.0])])],
+     "walls[1]", "it is the same cylinder as walls[0]"),
+    ([(("walls",), [BASE["walls"][0], {"type": "box", "lo": [0.0, 1e-5, 0.0], "hi": [1e-4, 2e-4, 1e-4]}])],
+     "walls[1]", "a face of this box is the same plane as walls[0]"),
+    ([(("walls",), [{"type": "box", "lo": [0.0] * 3, "hi": [1e-4] * 3}, {"type": "plane", "point": [1e-4, 0.0, 0.0],
+                                                                          "normal": [-1.0, 0.0, 0.0]}])],
+     "walls[1]", "it is the same plane as a face of walls[0]"),
     ([(W0 + ("type",), DELETE)], "walls[0].type", "missing"),
     ([(("walls",), [{"type": "box", "lo": [1e-4] * 3, "hi": [0.0] * 3}])], "walls[0].hi", "must exceed"),
     ([(("walls",), [{"type": "box", "lo": [0.0] * 3, "hi": [1e-4, 0.0, 1e-4]}])], "walls[0].hi", "must exceed"),
@@ -425,3 +434,15 @@ def test_extreme_values_give_no_warnings_and_one_refusal():
     d["scene"].pop("dt")
     with pytest.raises(SceneError, match="stop.time: 1e.308 s is .* steps of dt = .*; at most 1e.12 steps"):
         Scene(d, SRC).dem_cost_estimate()
+
+
+def test_walls_that_only_look_alike_are_accepted():
+    """Parallel planes, a plane at another tilt through the same point, coaxial cylinders of two radii and
+    two parallel cylinders are distinct walls: accepted."""
+    plane, cyl = BASE["walls"]
+    for walls in ([plane, dict(plane, point=[0.0, 2e-5, 0.0])],
+                  [plane, dict(plane, normal=[0.0, 1.0, 1e-3])],
+                  [cyl, dict(cyl, radius=6e-6)],
+                  [cyl, dict(cyl, point=[2e-5, 4e-5, 0.0])]):
+        s = Scene(scene_with((("walls",), copy.deepcopy(walls))), SRC)
+        assert len(s.walls) == 2
