@@ -38,7 +38,8 @@ Validation (one line naming the file, the key and the value; :class:`SceneError`
   above a quarter of it a warning), the
   material ranges of :class:`agglo.Material`, densities > 0, rates, viscosity, temperature, strain rate
   > 0, gsd in [1, GSD_MAX], counts >= 1; a run of at most MAX_STEPS steps;
-- consistency: domain hi > lo; box walls hi > lo; wall normals and cylinder axes non-zero; material names
+- consistency: domain hi > lo; box walls hi > lo; wall normals and cylinder axes non-zero; no wall listed
+  twice (the same side of the same plane, a box face on it, or the same cylinder); material names
   unique and defined; initial particles inside a non-periodic domain with their whole radius, clear of
   every wall and of each other; source regions inside the domain and on the particle side of every
   plane wall; sources starting before the stop; ``settled``/``injected`` only with a wall to settle on
