@@ -163,19 +163,36 @@ class System:
         self.rebuild()
 
     # ------------------------------------------------------------------ neighbour list
-    def reach(self):
-        """Gap up to which a pair is listed: the largest JKR break distance, with margin, plus the skin."""
-        live = self.r[self.alive] if self.alive.any() else self.r[:1]
-        rmax = float(live.max())
+    def reach(self, rmax=None):
+        """Gap up to which a pair is listed: the largest JKR break distance, with margin, plus the skin (set
+        at the first build from the live particles' largest radius). ``rmax``: that of a particle yet to come
+        (the skin is then not set)."""
+        if rmax is None:
+            live = self.r[self.alive] if self.alive.any() else self.r[:1]
+            rmax = float(live.max())
+            if self.skin is None:
+                self.skin = max(0.1 * rmax, 4 * self.break_reach(rmax))
+        dC = self.break_reach(rmax)
+        return 1.5 * dC + (self.skin if self.skin is not None else max(0.1 * rmax, 4 * dC)), rmax
+
+    def break_reach(self, rmax):
+        """The largest JKR break distance delta_C of spheres up to radius ``rmax``: delta_C grows with R and
+        gamma and falls with E*, so the largest equal pair of the softest, stickiest material bounds it."""
         mp = self.mp
         gmax = float(mp[:, M_GAMMA].max())
         Emin = float((mp[:, M_E] / (1 - mp[:, M_NU] ** 2)).min()) / 2
-        # delta_C grows with R and gamma and falls with E*: the largest equal pair of the softest,
-        # stickiest material bounds it
-        dC = bond_reach(rmax / 2, Emin, gmax)
-        if self.skin is None:
-            self.skin = max(0.1 * rmax, 4 * dC)
-        return 1.5 * dC + self.skin, rmax
+        return bond_reach(rmax / 2, Emin, gmax)
+
+    def check_box(self, rmax=None):
+        """The cell edge 2 r_max + reach of the neighbour list (``rmax``: see :meth:`reach`); ValueError if a
+        periodic box edge is below twice it (a particle would meet its own image)."""
+        reach, rmax = self.reach(rmax)
+        cell = 2 * rmax + reach
+        for k in range(3):
+            if self.periodic[k] and self.Lb[k] < 2 * cell:
+                raise ValueError(f"periodic box edge {self.Lb[k]:.3g} m on axis {'xyz'[k]} is below twice the "
+                                 f"interaction cutoff {cell:.3g} m (2 r_max + break reach + skin)")
+        return reach, rmax, cell
 
     def new_pairs(self, ij, carried=False):
         """A Pairs container for the listed pairs ``ij`` (P, 2), zeroed; ``carried``: h, p, g, n are left unset,
@@ -190,12 +207,7 @@ class System:
                      start=start, idx=idx, sgn=sgn, own=own)
 
     def rebuild(self):
-        reach, rmax = self.reach()
-        cell = 2 * rmax + reach
-        for k in range(3):
-            if self.periodic[k] and self.Lb[k] < 2 * cell:
-                raise ValueError(f"periodic box edge {self.Lb[k]:.3g} m on axis {'xyz'[k]} is below twice the "
-                                 f"interaction cutoff {cell:.3g} m (2 r_max + break reach + skin)")
+        reach, rmax, cell = self.check_box()
         nc = cell_counts(self.Lb, self.periodic, cell, int(self.alive.sum()))
         if self.renumber:
             renumber(self, nc)

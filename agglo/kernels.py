@@ -30,6 +30,7 @@ import sys
 import tempfile
 
 from .contact import REGISTRY, SLOTS, selection_key, validate_selection
+from .io import atomic_path
 
 _PKG = pathlib.Path(__file__).resolve().parent
 BOUND = "BOUND_BY_GENERATOR"          # the marker module of a template's declared names
@@ -178,10 +179,9 @@ def _import_cached(name, src, package=None):
     a submodule of ``package`` if given, so its relative imports resolve)."""
     path = cache_dir() / f"{name}.py"
     if not path.exists() or path.read_text() != src:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".part")
-        with os.fdopen(fd, "w") as f:
-            f.write(src)
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:          # (the mode follows the umask, as numba's own cache files)
+            with open(tmp, "w") as f:
+                f.write(src)
     full = f"{package}.{name}" if package else name
     spec = importlib.util.spec_from_file_location(full, path)
     mod = importlib.util.module_from_spec(spec)

@@ -177,6 +177,20 @@ def pair_list(x, r, alive, lo, L, periodic, reach, ncell):
     return out
 
 
+@njit(cache=True)
+def first_overlap(x, r, lo, L, periodic, ncell):
+    """(i, j) of the first overlapping pair (centre distance < r_i + r_j) in particle order, or (-1, -1):
+    the scan of :func:`pair_list` stopping at the first hit, so that many coincident particles cost one scan,
+    not a list of all their pairs."""
+    alive = np.ones(x.shape[0], np.bool_)
+    start, parts, cid = build_cells(x, alive, lo, L, ncell)
+    out = np.empty(1, np.int64)
+    for i in range(x.shape[0]):
+        if _scan(i, x, r, cid, start, parts, L, ncell, periodic, 0.0, out, 0, 1) > 0:
+            return i, out[0]
+    return -1, -1
+
+
 def cell_counts(L, periodic, cell_min, n_particles=None):
     """Cells per axis: as many as fit with width >= cell_min (at least 1), but no more than about
     4 per particle in total (a sparse system in a large domain does not need more; cells just widen), and

@@ -40,7 +40,7 @@ from .errors import InputError
 from .io import check_new_or_own, folder_lock, write_json
 from .materials import RANGES, magnitudes
 from .output import plots, read_h5, write_h5, write_pvd, write_vtu
-from .scene import SPEED_MAX
+from .scene import SPEED_MAX, draw_radius
 from .state import CHECKPOINT_FIELDS, Particles, Tallies
 
 CHECK = 200
@@ -87,8 +87,7 @@ class Runner:
         for k, src in enumerate(self.scene.sources):
             while self.n_src[k] < src["count"] and src["start"] + self.n_src[k] / src["rate"] <= s.time + 1e-15:
                 rng = np.random.default_rng([self.scene.seed, k, self.n_src[k]])
-                kind, a, b = src["size"]
-                r = a if kind == "mono" else float(a * np.exp(np.log(b) * rng.standard_normal()))
+                r = draw_radius(src["size"], rng)
                 placed = False
                 for _ in range(50):
                     x = src["lo"] + rng.uniform(size=3) * (src["hi"] - src["lo"])

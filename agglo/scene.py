@@ -73,6 +73,42 @@ RADIUS_MIN, RADIUS_MAX = 1e-9, 1e-2          # m
 GSD_MAX = 10.0
 SPEED_MAX = RANGES["speed"][1]               # m/s: the fastest impact the contact model takes
 MAX_TEMPERATURE = 1e4                        # K: a gas above this is a plasma
+MAX_VISCOSITY = 1e3                          # Pa s: far above any fluid a particle is carried in (glycerol 1.4)
+DRAG_STEPS = 10                              # steps per drag relaxation time of the quickest-relaxing particle
+SIGMAS = 3.0                                 # a log-normal source's radii lie within median gsd^(-/+ SIGMAS)
+
+
+def axis_distance(p, a, lo, hi, iterations=200):
+    """The least distance from the line p + t a (|a| = 1) to a point of the box [lo, hi] (a source region,
+    possibly flat): min |M (x - p)| over the box, M = I - a a^T, by projected gradient descent (a convex
+    quadratic; M's eigenvalues are 0, 1, 1, so the step 1/2 = 1/Lipschitz converges in a few steps)."""
+    M = np.eye(3) - np.outer(a, a)
+    x = 0.5 * (np.asarray(lo, float) + np.asarray(hi, float))
+    for _ in range(iterations):
+        x = np.clip(x - M @ (x - p), lo, hi)
+    return float(np.linalg.norm(M @ (x - p)))
+
+
+def source_radii(size):
+    """(smallest, largest) radius a source of ``size`` = ("mono", radius, 0) or ("lognormal", median, gsd)
+    injects: the radius, or median gsd^(-/+ SIGMAS) (:func:`draw_radius`)."""
+    kind, a, b = size
+    lo, hi = RANGES["radius"][:2]        # (the scene refuses a source beyond them; this absorbs round-off)
+    return (a, a) if kind == "mono" else (max(a * b ** -SIGMAS, lo), min(a * b ** SIGMAS, hi))
+
+
+def draw_radius(size, rng):
+    """One radius of a source: the mono radius, or median gsd^z with z a standard normal drawn by ``rng``
+    and redrawn while |z| > SIGMAS (a log-normal truncated at SIGMAS standard deviations, 0.27 % of the draws
+    redrawn, so that every radius lies in the range the scene checked: :func:`source_radii`)."""
+    kind, a, b = size
+    if kind == "mono":
+        return a
+    z = rng.standard_normal()
+    while abs(z) > SIGMAS:
+        z = rng.standard_normal()
+    lo, hi = source_radii(size)
+    return min(max(float(a * np.exp(np.log(b) * z)), lo), hi)
 MAX_GRAVITY = 1e8                            # m/s^2 (1e7 g): beyond any centrifuge, so a larger value is a typing error
 MAX_STEPS = 10 ** 12
 MAX_SCENE_BYTES = 64 * 2 ** 20                # a scene file is read whole: a device or a runaway file is refused above this
@@ -262,9 +298,16 @@ class Scene:
             self.err(key, f"{name!r} not found" if not os.path.exists(path) else f"{name!r} is not a file")
         out = {}
         try:
+            with open(path, "rb") as f:
+                magic = f.read(6)
+        except OSError as e:
+            self.err(key, f"{name!r} cannot be read ({e.strerror})")
+        if magic == b"\x93NUMPY":
+            self.err(key, f"{name!r} is a single .npy array, not an npz archive of named arrays")
+        if magic[:4] != b"PK\x03\x04":
+            self.err(key, f"{name!r} is not an npz file (an npz is a zip archive of .npy arrays, as np.savez writes)")
+        try:
             with np.load(path, allow_pickle=False) as z:
-                if not hasattr(z, "files"):
-                    self.err(key, f"{name!r} is a single .npy array, not an npz archive of named arrays")
                 for a, (_, required) in arrays.items():
                     if a in z.files:
                         out[a] = np.asarray(z[a])
@@ -279,7 +322,7 @@ class Scene:
             if arr.dtype.kind not in "fiu":
                 self.err(f"{key}:{a}", f"has dtype {arr.dtype}; need real numbers")
             if arr.ndim != 1 + len(tail) or any(t is not None and t != m for t, m in zip(tail, arr.shape[1:])):
-                self.err(f"{key}:{a}", f"has shape {arr.shape}; need (n{''.join(f', {t}' for t in tail)})")
+                self.err(f"{key}:{a}", f"has shape {arr.shape}; need (n{''.join(f', {t}' if t else ', any' for t in tail)})")
             arr = arr.astype(np.float64)
             if not np.all(np.isfinite(arr)):
                 i = np.argwhere(~np.isfinite(arr))[0]
@@ -542,7 +585,8 @@ class Scene:
                                             f"({name}): the flow is not periodic there; make that axis "
                                             "non-periodic (walls or outflow)")
         self.flow, self.flow_params = kind, np.array(fp, float)
-        self.gas = (self.num("fluid.viscosity", fl.get("viscosity", 1.81e-5), positive=True),
+        self.gas = (self.num("fluid.viscosity", fl.get("viscosity", 1.81e-5), positive=True, hi=MAX_VISCOSITY,
+                             unit="Pa s"),
                     self.num("fluid.mean_free_path", fl.get("mean_free_path", 66e-9), lo=0.0, lo_open=False),
                     self.num("fluid.density", fl.get("density", 1.2), lo=0.0, lo_open=False),
                     self.num("fluid.temperature", fl.get("temperature", 293.15), positive=True, hi=MAX_TEMPERATURE,
@@ -591,6 +635,12 @@ class Scene:
         else:
             sz = ("lognormal", self.radius(f"{w}.size.median", self.need(size, "median", w + ".size")),
                   self.num(f"{w}.size.gsd", self.need(size, "gsd", w + ".size"), lo=1.0, hi=GSD_MAX, lo_open=False))
+            least, most = RANGES["radius"][:2]
+            small, large = sz[1] * sz[2] ** -SIGMAS, sz[1] * sz[2] ** SIGMAS
+            if small < least * (1 - 1e-9) or large > most * (1 + 1e-9):
+                self.err(f"{w}.size.gsd", f"{sz[2]!r} with median {sz[1]!r} m gives radii {small:.3g} .. {large:.3g} "
+                                          f"m (median gsd^-+{SIGMAS:g}), outside the allowed radius range "
+                                          f"[{least:g}, {most:g}] m")
         vel = s.get("velocity", "flow")
         if isinstance(vel, str):
             vel = self.choice(f"{w}.velocity", vel, ("flow",))
@@ -625,7 +675,7 @@ class Scene:
         """Particles inside the domain (whole sphere on non-periodic axes), resolvable in float64, clear of
         every wall; source regions on the particle side of every plane wall."""
         big = float(max(np.abs(self.lo).max(), np.abs(self.hi).max()))
-        rmin_src = [s["size"][1] / (s["size"][2] ** 3 if s["size"][2] else 1) for s in self.sources]
+        rmin_src = [source_radii(s["size"])[0] for s in self.sources]
         for k, p in enumerate(self.particles):
             x, r = p["x"], p["r"]
             for ax in range(3):
@@ -649,12 +699,18 @@ class Scene:
             self.err("domain", f"coordinates up to {big:g} m cannot resolve the contact of radius {rmin:g} m in "
                                f"float64 (need radius >= 1e-9 of the largest coordinate); shift or shrink the domain")
         for k, s in enumerate(self.sources):
-            rmax = s["size"][1] * (s["size"][2] ** 3 if s["size"][2] else 1)
+            rmax = source_radii(s["size"])[1]
             corners = np.array([[(s["lo"], s["hi"])[(c >> a) & 1][a] for a in range(3)] for c in range(8)])
             for wi, wg in enumerate(self.walls):
                 if wg[0] == 0 and np.any(self._wall_gap(wg, corners, np.full(8, rmax)) < 0):
                     self.err(f"sources[{k}].region", f"reaches within {rmax:g} m (largest radius) of the plane "
                                                      f"wall row {wi} or behind it")
+                if wg[0] == 1:
+                    near = axis_distance(wg[1:4], wg[4:7], s["lo"], s["hi"])
+                    if near < (wg[7] + rmax) * (1 - 1e-9):
+                        self.err(f"sources[{k}].region", f"comes within {near:.3g} m of the axis of the cylinder "
+                                                         f"wall row {wi} (radius {wg[7]:g} m): a sphere of radius "
+                                                         f"{rmax:g} m (the largest) would enter the cylinder")
 
     @staticmethod
     def _wall_gap(wg, x, r):
@@ -703,8 +759,7 @@ class Scene:
         every material pair that can meet (particles' and sources' materials, walls' materials);
         ``steps_per_period = 1`` gives the fastest contact period itself."""
         from .timestep import many_body_dt
-        rs = [p["r"].min() for p in self.particles] + [s["size"][1] / (s["size"][2] ** 3 if s["size"][2] else 1)
-                                                        for s in self.sources]
+        rs = [p["r"].min() for p in self.particles] + [source_radii(s["size"])[0] for s in self.sources]
         rmin = float(min(rs))
         speeds = [float(np.abs(p["v"]).max()) for p in self.particles if len(p["v"])]
         if self.flow is not None:
@@ -712,8 +767,28 @@ class Scene:
                           else 1.0)
         V = max(speeds + [0.01])
         used = sorted({p["mat"] for p in self.particles} | {s["mat"] for s in self.sources})
-        return many_body_dt([self.materials[k] for k in used], [self.materials[k] for k in sorted(set(self.wall_mats))],
-                            rmin, V, self.sel, self.break_at, steps_per_period or self.steps_per_period)[0]
+        dt = many_body_dt([self.materials[k] for k in used], [self.materials[k] for k in sorted(set(self.wall_mats))],
+                          rmin, V, self.sel, self.break_at, steps_per_period or self.steps_per_period)[0]
+        tau = self.drag_time()
+        if steps_per_period is None and tau is not None:     # the scene's own step also resolves the drag
+            dt = min(dt, tau / DRAG_STEPS)
+        return dt
+
+    def drag_time(self):
+        """A lower bound of the shortest drag relaxation time of the scene's particles and sources, tau = m Cc /
+        (6 pi mu r) = 2 rho r^2 Cc(r) / (9 mu) (Stokes drag with the Cunningham slip correction,
+        agglo.fluid.cunningham, which falls with r: a table's is taken at its largest radius), or None without a
+        flow. The engine's drag is explicit (a kick by the drag at the predicted velocity), stable only for dt
+        below about 2 tau: the scene's step is at most tau / DRAG_STEPS."""
+        if self.flow is None:
+            return None
+        from .fluid import cunningham
+        mu, mfp = self.gas[0], self.gas[1]
+        low = [(float((p["rho"] * p["r"] ** 2).min()), float(p["r"].max())) for p in self.particles if len(p["r"])]
+        for s in self.sources:
+            rmin, rmax = source_radii(s["size"])
+            low.append((self.materials[s["mat"]].rho * rmin ** 2, rmax))
+        return min(2.0 * rho_r2 * cunningham(rmax, mfp) / (9.0 * mu) for rho_r2, rmax in low) if low else None
 
     def dem_cost_estimate(self):
         """Estimated wall time (s) of the full DEM run on one core: particle-steps at the scene's DEM step
@@ -762,6 +837,12 @@ class Scene:
                 sysm.add(p["x"], p["v"], p["r"], p["rho"], p["mat"])
             except ValueError as e:
                 self.err(f"particles[{k}]", str(e))
+        for k, src in enumerate(self.sources):
+            rmax = source_radii(src["size"])[1]
+            try:
+                sysm.check_box(rmax)
+            except ValueError as e:
+                self.err(f"sources[{k}].size", f"its largest radius {rmax:g} m: {e}")
         report = dict(scene=self.name, dt=dt, dt_from="scene.dt" if self.dt else
                       f"contact physics ({self.steps_per_period:g} steps per period)", models=self.sel,
                       pieces=sysm.pieces, flow=self.flow, walls=len(self.walls), sources=len(self.sources),
@@ -796,7 +877,7 @@ class Scene:
 
     def check_overlaps(self):
         """No two initial particles (of any [[particles]] table) overlap."""
-        from .partition import cell_counts, pair_list
+        from .partition import cell_counts, first_overlap
         if not self.particles:
             return
         x = np.concatenate([p["x"] for p in self.particles])
@@ -807,14 +888,13 @@ class Scene:
             return
         L = self.hi - self.lo
         nc = cell_counts(L, self.periodic, 2 * r.max(), len(r))
-        pairs = pair_list(x, r, np.ones(len(r), bool), self.lo, L, self.periodic, 0.0, nc)
-        for i, j in pairs:
+        i, j = first_overlap(x, r, self.lo, L, np.asarray(self.periodic), nc)
+        if i >= 0:
             d = x[j] - x[i]
             for k in range(3):
                 if self.periodic[k]:
                     d[k] -= L[k] * np.floor(d[k] / L[k] + 0.5)
-            if np.linalg.norm(d) < r[i] + r[j]:
-                gi, gj = group[i], group[j]
-                self.err(f"particles[{gj}].positions[{j - first[gj]}]",
-                         f"overlaps particles[{gi}].positions[{i - first[gi]}] "
-                         f"(gap {np.linalg.norm(d) - r[i] - r[j]:.3g} m)")
+            gi, gj = group[i], group[j]
+            self.err(f"particles[{gj}].positions[{j - first[gj]}]",
+                     f"overlaps particles[{gi}].positions[{i - first[gi]}] "
+                     f"(gap {np.linalg.norm(d) - r[i] - r[j]:.3g} m)")

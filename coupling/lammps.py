@@ -323,10 +323,10 @@ def flow_expressions(flow, fp):
 def source_draw(scene, s, k):
     """(x, v, r, material) of particle k of source s: the draws of agglo's run loop (generator seeded by
     (seed, s, k): the size, then the first position; the velocity is the flow's there)."""
+    from agglo.scene import draw_radius
     src = scene.sources[s]
     rng = np.random.default_rng([scene.seed, s, k])
-    kind, a, b = src["size"]
-    r = a if kind == "mono" else float(a * np.exp(np.log(b) * rng.standard_normal()))
+    r = draw_radius(src["size"], rng)
     x = src["lo"] + rng.uniform(size=3) * (src["hi"] - src["lo"])
     if isinstance(src["velocity"], str):
         u = np.zeros(3)

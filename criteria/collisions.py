@@ -234,6 +234,7 @@ class CriterionModel:
         """Initial particles, then the sources' particles in the order of their injection times (particle n of
         source k enters at start + n/rate, drawn from a generator seeded by (seed, k, n), the DEM run's rule)."""
         from agglo.fluid import FLOWS
+        from agglo.scene import draw_radius
         sc = self.scene
         xs, vs, rs, rhos, mats, ts = [], [], [], [], [], []
         for p in sc.particles:
@@ -246,10 +247,9 @@ class CriterionModel:
         for k, src in enumerate(sc.sources):
             n = src["count"]
             x, v, r = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n)
-            kind, a, b = src["size"]
             for j in range(n):
                 rng = np.random.default_rng([sc.seed, k, j])
-                r[j] = a if kind == "mono" else float(a * np.exp(np.log(b) * rng.standard_normal()))
+                r[j] = draw_radius(src["size"], rng)
                 x[j] = src["lo"] + rng.uniform(size=3) * (src["hi"] - src["lo"])
                 if isinstance(src["velocity"], str):
                     if sc.flow:

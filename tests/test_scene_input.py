@@ -3,6 +3,7 @@ Every case is refused with exactly one line that names the file and the key (Sce
 status 2), never a traceback or a signal. The cases that once crashed numba (huge domain, tiny radius, huge
 counts) run the real command in a subprocess."""
 import copy
+import math
 import subprocess
 import sys
 
@@ -183,7 +184,16 @@ CASES = [
     ([(("fluid", "velocity"), [1.0, 2.0])], "fluid.velocity", "3 numbers"),
     ([(("fluid", "rate"), 1e3)], "fluid.rate", "not used by flow"),
     ([(("fluid", "brownian"), "yes")], "fluid.brownian", "true or false"),
-    ([(("fluid", "viscosity"), 0.0)], "fluid.viscosity", "0.0 is outside the allowed range (0, inf)"),
+    ([(("fluid", "viscosity"), 0.0)], "fluid.viscosity", "0.0 is outside the allowed range (0, 1000] Pa s"),
+    ([(("fluid", "viscosity"), 1e300)], "fluid.viscosity", "1e+300 is outside the allowed range (0, 1000] Pa s"),
+    ([(S0 + ("size",), {"dist": "lognormal", "median": 2e-9, "gsd": 10.0})], "sources[0].size.gsd",
+     "10.0 with median 2e-09 m gives radii 2e-12 .. 2e-06 m (median gsd^-+3), outside the allowed radius range"),
+    ([(S0 + ("size",), {"dist": "lognormal", "median": 5e-3, "gsd": 2.0})], "sources[0].size.gsd",
+     "gives radii 0.000625 .. 0.04 m"),
+    # a source region reaching into a cylinder wall (the fibre is solid), or crossing it
+    ([(W1 + ("point",), [5e-5, 8e-5, 0.0])], "sources[0].region",
+     "comes within 0 m of the axis of the cylinder wall row 1 (radius 5e-06 m)"),
+    ([(W1 + ("point",), [5e-5, 8.5e-5, 0.0])], "sources[0].region", "would enter the cylinder"),
     ([(("fluid", "temperature"), -3.0)], "fluid.temperature", "-3.0 is outside the allowed range (0, 10000] K"),
     ([(("fluid", "temperature"), 1e308)], "fluid.temperature", "1e+308 is outside the allowed range (0, 10000] K"),
     ([(("fluid",), {"flow": "shear", "rate": 1e3, "gradient_axis": "z", "flow_axis": "x"})], "domain.periodic",
@@ -266,7 +276,7 @@ GOOD = dict(x=np.array([[5e-5, 5e-5, 5e-5], [6e-5, 5e-5, 5e-5]]), v=np.zeros((2,
 @pytest.mark.parametrize("content,reason", [
     (npz_bytes(**GOOD)[:300], "not a readable npz"),
     (b"PK\x03\x04 junk", "not a readable npz"),
-    (b"hello", "not a readable npz"),
+    (b"hello", "is not an npz file"),
     (npz_bytes(x=GOOD["x"], v=GOOD["v"]), "no array 'radius'"),
     (npz_bytes(x=GOOD["x"][:, :2], v=GOOD["v"], radius=GOOD["radius"]), "shape"),
     (npz_bytes(x=GOOD["x"], v=GOOD["v"][:1], radius=GOOD["radius"]), "entries for 2"),
@@ -446,3 +456,92 @@ def test_walls_that_only_look_alike_are_accepted():
                   [cyl, dict(cyl, point=[2e-5, 4e-5, 0.0])]):
         s = Scene(scene_with((("walls",), copy.deepcopy(walls))), SRC)
         assert len(s.walls) == 2
+
+
+def test_a_lognormal_source_stays_within_the_checked_radii():
+    """A log-normal source's radii are median gsd^z with z a standard normal truncated at 3 (redrawn beyond):
+    every draw lies in [median gsd^-3, median gsd^3], the range the scene checked (the time step's smallest
+    radius, the allowed radius range); the median of many draws is the median asked for, and the spread of
+    ln r is that of the truncated normal, sigma ln(gsd) 0.9733 (1 - 2*3*phi(3)/(2*Phi(3) - 1))^0.5."""
+    from agglo.scene import draw_radius, source_radii
+    size = ("lognormal", 1e-6, 2.0)
+    lo, hi = source_radii(size)
+    assert lo == 1e-6 / 8 and hi == 1e-6 * 8
+    r = np.array([draw_radius(size, np.random.default_rng([1, 0, n])) for n in range(20000)])
+    assert r.min() >= lo and r.max() <= hi
+    z = np.log(r / 1e-6) / np.log(2.0)
+    assert abs(np.median(z)) < 0.03
+    phi3 = math.exp(-4.5) / math.sqrt(2 * math.pi)
+    sd = math.sqrt(1 - 6 * phi3 / math.erf(3 / math.sqrt(2)))
+    assert abs(z.std() - sd) < 0.02, (z.std(), sd)
+    # the draws within 3 sigma are the untruncated ones (the generator per particle is unchanged)
+    raw = np.array([np.random.default_rng([1, 0, n]).standard_normal() for n in range(20000)])
+    keep = np.abs(raw) <= 3
+    assert 0 < (~keep).sum() < 100
+    np.testing.assert_allclose(z[keep], raw[keep], rtol=1e-12, atol=1e-12)
+
+
+def test_a_source_sphere_too_large_for_the_periodic_box_is_refused_before_the_run():
+    """A source whose largest sphere does not fit the periodic box (below twice the interaction cutoff) is
+    refused when the scene is built, naming the source, as the same case of an initial particle is."""
+    d = {"domain": {"lo": [0.0] * 3, "hi": [2e-5] * 3, "periodic": [True] * 3},
+         "sources": [{"region": {"lo": [5e-6] * 3, "hi": [1.5e-5] * 3}, "rate": 1e7, "count": 2,
+                      "size": {"dist": "mono", "radius": 1.5e-5}, "velocity": [0.0, 0.0, 0.0]}],
+         "stop": {"steps": 10}}
+    with pytest.raises(SceneError) as e:
+        Scene(d, SRC).build()
+    msg = str(e.value)
+    assert "\n" not in msg and msg.startswith(f"{SRC}: sources[0].size: its largest radius 1.5e-05 m: periodic box "
+                                               "edge 2e-05 m on axis x is below twice the interaction cutoff"), msg
+
+
+def test_many_coincident_particles_are_refused_at_the_first_overlap_without_listing_their_pairs():
+    """20000 particles at one point: the overlap check stops at the first pair (it used to list all 2e8
+    pairs first, 4.9 GB and 13 s); the message names the first two."""
+    import resource
+    import time
+    d = copy.deepcopy(BASE)
+    d["particles"] = [{"positions": [[5e-5, 5e-5, 5e-5]] * 20000, "radius": 1e-7, "velocity": [0.0, 0.0, 0.0],
+                       "material": "a"}]
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    t = time.process_time()
+    msg = refused(d)
+    assert "particles[0].positions[" in msg and "overlaps particles[0].positions[0] (gap -2e-07 m)" in msg, msg
+    assert time.process_time() - t < 5.0
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 500_000      # kB: well below 0.5 GB
+
+
+@pytest.mark.parametrize("content,says", [
+    (b"\x93NUMPY\x01\x00v\x00", "is a single .npy array, not an npz archive of named arrays"),
+    (b"root:x:0:0:root:/root:/bin/bash\n", "is not an npz file (an npz is a zip archive of .npy arrays"),
+])
+def test_a_particle_file_that_is_no_npz_says_so(tmp_path, content, says):
+    (tmp_path / "p.npz").write_bytes(content)
+    d = copy.deepcopy(BASE)
+    d["particles"] = [{"file": "p.npz", "material": "a"}]
+    msg = refused(d, write(tmp_path, "s.toml", toml_bytes(d)))
+    assert "particles[0].file" in msg and says in msg, msg
+
+
+def test_the_step_resolves_a_viscous_drag_and_the_particle_relaxes_as_stokes_says():
+    """In a viscous fluid the drag relaxation time tau = 2 rho r^2 Cc / (9 mu) can be shorter than the
+    contact step. The explicit drag is stable only for dt below about 2 tau (a run at mu = 10 Pa s once
+    reached 1e134 m/s and exited 0), so the scene's step is at most tau/10; a sphere released at rest in a
+    uniform flow u then follows v = u (1 - exp(-t / tau)) (Stokes drag with the Cunningham correction,
+    computed here)."""
+    mu, r, rho, u, mfp = 10.0, 2.5e-6, 2500.0, 0.1, 66e-9
+    d = {"materials": [{"name": "a", "E": 1e10, "rho": rho}],
+         "domain": {"lo": [0.0] * 3, "hi": [1e-4] * 3, "periodic": [True] * 3},
+         "particles": [{"positions": [[5e-5] * 3], "radius": r, "velocity": [0.0, 0.0, 0.0], "material": "a"}],
+         "fluid": {"flow": "uniform", "velocity": [u, 0.0, 0.0], "viscosity": mu},
+         "stop": {"steps": 100}}
+    kn = mfp / r
+    tau = 2 * rho * r * r * (1 + kn * (1.257 + 0.4 * math.exp(-1.1 / kn))) / (9 * mu)
+    sysm, rep = Scene(d, SRC).build()
+    dt = rep["dt"]
+    assert dt <= tau / 10 * (1 + 1e-12)
+    n = math.ceil(3 * tau / dt)
+    sysm.run(n)
+    v = sysm.v[0]
+    assert abs(v[0] - u * (1 - math.exp(-n * dt / tau))) < 0.01 * u, (v[0], u * (1 - math.exp(-n * dt / tau)))
+    assert abs(v[1]) + abs(v[2]) == 0.0

@@ -329,3 +329,22 @@ def test_an_export_option_of_the_other_kind_is_refused(tmp_path, capsys):
         _refused(["export", "openfoam", tmp_path / "run", "--case", tmp_path / "c", "--cloud", "demCloud"] + extra,
                  capsys, rf"--{extra[0][2:]} is an option of export lammps, not of export openfoam")
     assert os.listdir(tmp_path) == []
+
+
+def test_the_kernel_cache_files_follow_the_umask(tmp_path):
+    """The module copies agglo writes into its kernel cache get 0o666 & ~umask, as numba's own cache files
+    (they were written 0600 by a temporary file whatever the umask)."""
+    import os
+    import stat
+    import subprocess
+    import sys
+    for mask, mode in ((0o022, 0o644), (0o002, 0o664), (0o077, 0o600)):
+        cache = tmp_path / f"c{mask:o}"
+        code = (f"import os; os.umask({mask}); from agglo.kernels import load_module; "
+                "load_module('criteria.kernel')")
+        p = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, AGGLO_CACHE_DIR=str(cache)),
+                           capture_output=True, text=True, timeout=120)
+        assert p.returncode == 0, p.stderr
+        files = [f for f in cache.iterdir() if f.suffix == ".py"]
+        assert files and all(stat.S_IMODE(f.stat().st_mode) == mode for f in files), \
+            [(f.name, oct(f.stat().st_mode)) for f in files]
