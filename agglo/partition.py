@@ -179,9 +179,9 @@ def pair_list(x, r, alive, lo, L, periodic, reach, ncell):
 
 @njit(cache=True)
 def first_overlap(x, r, lo, L, periodic, ncell):
-    """(i, j) of the first overlapping pair (centre distance < r_i + r_j) in particle order, or (-1, -1):
-    the scan of :func:`pair_list` stopping at the first hit, so that many coincident particles cost one scan,
-    not a list of all their pairs."""
+    """An overlapping pair (centre distance < r_i + r_j) (i, j), i the first particle that overlaps a later
+    one and j the first such partner its cell scan meets, or (-1, -1): the scan of :func:`pair_list` stopping
+    at the first hit, so that many coincident particles cost one scan, not a list of all their pairs."""
     alive = np.ones(x.shape[0], np.bool_)
     start, parts, cid = build_cells(x, alive, lo, L, ncell)
     out = np.empty(1, np.int64)
