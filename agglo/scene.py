@@ -75,7 +75,7 @@ SPEED_MAX = RANGES["speed"][1]               # m/s: the fastest impact the conta
 MAX_TEMPERATURE = 1e4                        # K: a gas above this is a plasma
 MAX_VISCOSITY = 1e3                          # Pa s: far above any fluid a particle is carried in (glycerol 1.4)
 DRAG_STEPS = 10                              # steps per drag relaxation time of the quickest-relaxing particle
-SIGMAS = 3.0                                 # a log-normal source's radii lie within median gsd^(-/+ SIGMAS)
+SIGMAS = 3                                   # a log-normal source's radii lie within median gsd^(-/+ SIGMAS)
 
 
 def axis_distance(p, a, lo, hi, iterations=200):
@@ -94,7 +94,7 @@ def source_radii(size):
     injects: the radius, or median gsd^(-/+ SIGMAS) (:func:`draw_radius`)."""
     kind, a, b = size
     lo, hi = RANGES["radius"][:2]        # (the scene refuses a source beyond them; this absorbs round-off)
-    return (a, a) if kind == "mono" else (max(a * b ** -SIGMAS, lo), min(a * b ** SIGMAS, hi))
+    return (a, a) if kind == "mono" else (max(a / b ** SIGMAS, lo), min(a * b ** SIGMAS, hi))
 
 
 def draw_radius(size, rng):
@@ -636,7 +636,7 @@ class Scene:
             sz = ("lognormal", self.radius(f"{w}.size.median", self.need(size, "median", w + ".size")),
                   self.num(f"{w}.size.gsd", self.need(size, "gsd", w + ".size"), lo=1.0, hi=GSD_MAX, lo_open=False))
             least, most = RANGES["radius"][:2]
-            small, large = sz[1] * sz[2] ** -SIGMAS, sz[1] * sz[2] ** SIGMAS
+            small, large = sz[1] / sz[2] ** SIGMAS, sz[1] * sz[2] ** SIGMAS
             if small < least * (1 - 1e-9) or large > most * (1 + 1e-9):
                 self.err(f"{w}.size.gsd", f"{sz[2]!r} with median {sz[1]!r} m gives radii {small:.3g} .. {large:.3g} "
                                           f"m (median gsd^-+{SIGMAS:g}), outside the allowed radius range "
