@@ -528,11 +528,13 @@ def test_the_step_resolves_a_viscous_drag_and_the_particle_relaxes_as_stokes_say
     contact step. The explicit drag is stable only for dt below about 2 tau (a run at mu = 10 Pa s once
     reached 1e134 m/s and exited 0), so the scene's step is at most tau/10; a sphere released at rest in a
     uniform flow u then follows v = u (1 - exp(-t / tau)) (Stokes drag with the Cunningham correction,
-    computed here)."""
-    mu, r, rho, u, mfp = 10.0, 2.5e-6, 2500.0, 0.1, 66e-9
+    computed here); under gravity g its fall follows v_z = -g tau (1 - exp(-t / tau)). (Gravity also makes
+    this scene's kernel the one the settling test of test_many.py compiles.)"""
+    mu, r, rho, u, mfp, g = 10.0, 2.5e-6, 2500.0, 0.1, 66e-9, 9.81
     d = {"materials": [{"name": "a", "E": 1e10, "rho": rho}],
          "domain": {"lo": [0.0] * 3, "hi": [1e-4] * 3, "periodic": [True] * 3},
          "particles": [{"positions": [[5e-5] * 3], "radius": r, "velocity": [0.0, 0.0, 0.0], "material": "a"}],
+         "forces": {"gravity": [0.0, 0.0, -g]},
          "fluid": {"flow": "uniform", "velocity": [u, 0.0, 0.0], "viscosity": mu},
          "stop": {"steps": 100}}
     kn = mfp / r
@@ -542,6 +544,7 @@ def test_the_step_resolves_a_viscous_drag_and_the_particle_relaxes_as_stokes_say
     assert dt <= tau / 10 * (1 + 1e-12)
     n = math.ceil(3 * tau / dt)
     sysm.run(n)
-    v = sysm.v[0]
-    assert abs(v[0] - u * (1 - math.exp(-n * dt / tau))) < 0.01 * u, (v[0], u * (1 - math.exp(-n * dt / tau)))
-    assert abs(v[1]) + abs(v[2]) == 0.0
+    v, relax = sysm.v[0], 1 - math.exp(-n * dt / tau)
+    assert abs(v[0] - u * relax) < 0.01 * u, (v[0], u * relax)
+    assert abs(v[2] + g * tau * relax) < 0.01 * g * tau, (v[2], -g * tau * relax)
+    assert v[1] == 0.0
