@@ -20,6 +20,7 @@
 import numpy as np
 
 from .contact import layout as L
+from .walls import wall_gaps
 
 FRACTAL_MIN_SIZE = 3            # particles in an agglomerate that enters the fit
 FRACTAL_MIN_AGGLOMERATES = 10
@@ -87,13 +88,7 @@ def _height(sysm, dep):
     best = 0.0
     x, r = sysm.x[dep], sysm.r[dep]
     for wg in sysm.wgeom:
-        a = wg[4:7]
-        if wg[0] == 0:
-            h = (x - wg[1:4]) @ a + r
-        else:
-            d = x - wg[1:4]
-            rad = d - np.outer(d @ a, a)
-            h = np.linalg.norm(rad, axis=1) + r - wg[7]
+        h = wall_gaps(wg, x, -r)                    # the far side of each sphere from the wall
         near = h < 50 * r.max()
         if near.any():
             best = max(best, float(h[near].max()))

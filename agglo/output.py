@@ -144,6 +144,8 @@ def plots(path, sysm, stats, labels):
     from matplotlib.collections import EllipseCollection
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
+
+    from .walls import CYLINDER, PLANE
     collector = len(sysm.wgeom) > 0
     um = 1e6
     fig, ax = plt.subplots(1, 3, figsize=(15, 5.0), gridspec_kw=dict(width_ratios=[1.6, 1, 1]))
@@ -152,11 +154,11 @@ def plots(path, sysm, stats, labels):
     handles = []
     lo, hi = sysm.lo * um, sysm.hi * um
     for wg in sysm.wgeom:
-        if wg[0] == 1 and abs(wg[6]) > 0.99:
+        if wg[0] == CYLINDER and abs(wg[6]) > 0.99:
             ax[0].add_patch(plt.Circle((wg[1] * um, wg[2] * um), wg[7] * um, color="0.3", lw=0))
             if not any(h.get_label() == "fibre (cylinder wall)" for h in handles):
                 handles.append(Patch(color="0.3", label="fibre (cylinder wall)"))
-        elif wg[0] == 0 and abs(wg[6]) < 1e-12:
+        elif wg[0] == PLANE and abs(wg[6]) < 1e-12:
             n, p = wg[4:6], wg[1:3] * um                 # the plane's trace: p + s (-n_y, n_x)
             t = np.array([-n[1], n[0]])
             span = np.linalg.norm(hi - lo)

@@ -674,6 +674,7 @@ class Scene:
     def _check_placement(self):
         """Particles inside the domain (whole sphere on non-periodic axes), resolvable in float64, clear of
         every wall; source regions on the particle side of every plane wall."""
+        from .walls import CYLINDER, PLANE, wall_gaps
         big = float(max(np.abs(self.lo).max(), np.abs(self.hi).max()))
         rmin_src = [source_radii(s["size"])[0] for s in self.sources]
         for k, p in enumerate(self.particles):
@@ -689,7 +690,7 @@ class Scene:
                              f"{x[i].tolist()} (radius {r[i]:g}) is outside the domain {self.lo.tolist()} .. "
                              f"{self.hi.tolist()} on axis {'xyz'[ax]}")
             for wi, wg in enumerate(self.walls):
-                gap = self._wall_gap(wg, x, r)
+                gap = wall_gaps(wg, x, r)
                 if np.any(gap < 0):
                     i = int(np.argmin(gap))
                     self.err(f"particles[{k}].positions[{i}]", f"{x[i].tolist()} overlaps wall row {wi} "
@@ -702,24 +703,15 @@ class Scene:
             rmax = source_radii(s["size"])[1]
             corners = np.array([[(s["lo"], s["hi"])[(c >> a) & 1][a] for a in range(3)] for c in range(8)])
             for wi, wg in enumerate(self.walls):
-                if wg[0] == 0 and np.any(self._wall_gap(wg, corners, np.full(8, rmax)) < 0):
+                if wg[0] == PLANE and np.any(wall_gaps(wg, corners, rmax) < 0):
                     self.err(f"sources[{k}].region", f"reaches within {rmax:g} m (largest radius) of the plane "
                                                      f"wall row {wi} or behind it")
-                if wg[0] == 1:
+                if wg[0] == CYLINDER:
                     near = axis_distance(wg[1:4], wg[4:7], s["lo"], s["hi"])
                     if near < (wg[7] + rmax) * (1 - 1e-9):
                         self.err(f"sources[{k}].region", f"comes within {near:.3g} m of the axis of the cylinder "
                                                          f"wall row {wi} (radius {wg[7]:g} m): a sphere of radius "
                                                          f"{rmax:g} m (the largest) would enter the cylinder")
-
-    @staticmethod
-    def _wall_gap(wg, x, r):
-        a = wg[4:7]
-        if wg[0] == 0:
-            return (x - wg[1:4]) @ a - r
-        d = x - wg[1:4]
-        rad = d - np.outer(d @ a, a)
-        return np.linalg.norm(rad, axis=1) - r - wg[7]
 
     def _check_stop_consistency(self):
         if (self.stop_settled or self.stop_injected) and not self.walls:

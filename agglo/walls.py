@@ -46,6 +46,16 @@ def wall_gap(wg, x, r):
     return math.sqrt(q0 * q0 + q1 * q1 + q2 * q2) - r - wg[7]
 
 
+def wall_gaps(wg, x, r):
+    """:func:`wall_gap` of many spheres (rows of x, radii r) with one wall, in numpy (set-up and analysis
+    code): plane ``(x - p).a - r``, cylinder ``|(x - p) - ((x - p).a) a| - r - Rc``."""
+    d = np.asarray(x, float) - wg[1:4]
+    a = wg[4:7]
+    if wg[0] == PLANE:
+        return d @ a - r
+    return np.linalg.norm(d - np.outer(d @ a, a), axis=1) - r - wg[7]
+
+
 def plane(point, normal):
     a = np.asarray(normal, float)
     a = a / np.linalg.norm(a)

@@ -23,6 +23,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from agglo.errors import InputError
+from agglo.walls import wall_gaps
 
 from .lammps import DUMP, DUMP_COLUMNS, META, RAN
 
@@ -134,13 +135,7 @@ def _state(d, meta):
     walls = np.array(meta["walls"], float).reshape(-1, 8)
     wh = np.zeros((n, len(walls), L.NH))
     for k, w in enumerate(walls):
-        a = w[4:7]
-        if w[0] == 0:
-            gap = (x - w[1:4]) @ a - r
-        else:
-            dd = x - w[1:4]
-            gap = np.linalg.norm(dd - np.outer(dd @ a, a), axis=1) - w[7] - r
-        wh[gap < 0, k, L.H_BOND] = 1.0
+        wh[wall_gaps(w, x, r) < 0, k, L.H_BOND] = 1.0
     ph = np.zeros((len(pairs), L.NH))
     ph[bond, L.H_BOND] = 1.0
     mass = d["mass"]
