@@ -82,6 +82,25 @@ def flow_grid(x, fp, grid, u):
 
 FLOWS = {"uniform": flow_uniform, "shear": flow_shear, "stagnation": flow_stagnation,
          "cylinder": flow_cylinder, "grid": flow_grid}
+FLOW_NUMBER = {name: k for k, name in enumerate(FLOWS)}
+
+
+@hot
+def flow_numbered(k, x, fp, grid, u):
+    """u(x) of flow number ``k`` (``FLOW_NUMBER``): the flow chosen at run time, for a kernel compiled once
+    for every flow (criteria.collisions_kernel). A flow passed to a kernel as a function argument instead
+    is typed by the function object, which is new in each process, so numba's on-disk cache never matched
+    and each process compiled the kernel again (and added an entry to the cache)."""
+    if k == 0:
+        flow_uniform(x, fp, grid, u)
+    elif k == 1:
+        flow_shear(x, fp, grid, u)
+    elif k == 2:
+        flow_stagnation(x, fp, grid, u)
+    elif k == 3:
+        flow_cylinder(x, fp, grid, u)
+    else:
+        flow_grid(x, fp, grid, u)
 FLOW_NPARAMS = {"uniform": 3, "shear": 3, "stagnation": 5, "cylinder": 4, "grid": 6}
 
 

@@ -100,9 +100,11 @@ _COMPILED = {}
 
 def compiled(fn, **options):
     """``njit(cache=True, **options)`` of plain function ``fn``, made once per function: the numba kernel of a
-    loop that small calls run as Python (criteria.formula.outcome), or a helper passed to a kernel as an
-    argument. Compiled from the copy of fn's module that :func:`agglo.kernels.load_module` imports, so its
-    cache covers the helpers of other modules it compiles in."""
+    loop that small calls run as Python (criteria.formula.outcome). (Not for a helper passed to a kernel as
+    an argument: numba types that argument by the function object, new in each process, so the kernel's
+    on-disk cache would never match; see agglo.fluid.flow_numbered.) Compiled from the copy of fn's module
+    that :func:`agglo.kernels.load_module` imports, so its cache covers the helpers of other modules it
+    compiles in."""
     key = (fn, tuple(sorted(options.items())))
     if key not in _COMPILED:
         from .kernels import load_module

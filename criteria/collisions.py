@@ -151,7 +151,7 @@ class CriterionModel:
     criterion by hit-and-stick (ballistic deposition)."""
 
     def __init__(self, scene, always_stick=False):
-        from agglo.fluid import FLOWS, cunningham
+        from agglo.fluid import FLOW_NUMBER, cunningham
         from agglo.walls import PLANE
         from criteria.formula import coefficients, groups_of
         from criteria.kernel import FIBRE, GROUP_NAMES, SPHERE, WALL
@@ -159,8 +159,7 @@ class CriterionModel:
         self.scene, self.always_stick = scene, bool(always_stick)
         self.wgeom = np.array(scene.walls, np.float64).reshape(-1, 8)
         self.wmat = np.array(scene.wall_mats, np.int64)
-        from agglo.jit import compiled
-        self.flow = compiled(FLOWS[scene.flow or "uniform"])     # passed to the kernel: a compiled function
+        self.flow_k = FLOW_NUMBER[scene.flow or "uniform"]        # the kernel's flow, by number
         self.fp = np.asarray(scene.flow_params, np.float64) if scene.flow else np.zeros(3)
         self.grid = np.asarray(scene.grid, np.float64) if scene.grid is not None else np.zeros((2, 2, 2, 3))
         self.gas = np.asarray(scene.gas, np.float64)
@@ -285,7 +284,7 @@ class CriterionModel:
         self.step = advance(int(nsteps), self.step, self.h, self.t_inject, self.n_next, self.x, self.v, self.r,
                             self.m, self.mat, self.state, self.free, self.nfree, self.head, self.nxt, self.tdep,
                             self.fhead, self.fnext, self.fcells, self.nfc, self.glo, self.cell, self.nc, self.rdep,
-                            sc.periodic, sc.lo, sc.hi, sc.hi - sc.lo, sc.outflow, self.wgeom, self.wmat, self.flow,
+                            sc.periodic, sc.lo, sc.hi, sc.hi - sc.lo, sc.outflow, self.wgeom, self.wmat, self.flow_k,
                             self.fp, self.grid, self.gas, self.gvec, self.has_drag, sc.finite_re and self.has_drag,
                             sc.brownian and self.has_drag, sc.seed, self.gpart, self.gwall, self.coef,
                             self.always_stick, self.ci, self.cj, self.ncon, self.counts,

@@ -38,7 +38,7 @@ import math
 import numpy as np
 from agglo.jit import njit
 
-from agglo.fluid import K_B, cunningham, normal_deviate
+from agglo.fluid import K_B, cunningham, flow_numbered, normal_deviate
 from agglo.walls import PLANE
 from criteria.kernel import FIBRE, SPHERE, WALL, outcome_scalar
 
@@ -232,13 +232,13 @@ def body_tau(b, mnext, r, M, gas, has_drag, finite_re, speed):
 
 
 @njit(cache=True)
-def start_flight(b, s, step, h, X, V, W, I, q, bid, mnext, r, M, gas, has_drag, finite_re, brownian, seed, flow,
+def start_flight(b, s, step, h, X, V, W, I, q, bid, mnext, r, M, gas, has_drag, finite_re, brownian, seed, flow_k,
                  fp, grid, gvec, ch, chI, chR, chs, xs, xe, nev, u, x1, v1):
     """The body's flight from the fraction s of the step to its end: the chord of its centre of mass
     (ch[b] = start, end, v start, v end, gas velocity, spin at start), its rotation over the flight (chR),
     its inertia at start (chI), the members' chords xs -> xe; chs[b] = (s, flight time, tau)."""
     hs = (1.0 - s) * h
-    flow(X[b], fp, grid, u)
+    flow_numbered(flow_k, X[b], fp, grid, u)
     du = math.sqrt((u[0] - V[b, 0]) ** 2 + (u[1] - V[b, 1]) ** 2 + (u[2] - V[b, 2]) ** 2)
     tau = body_tau(b, mnext, r, M, gas, has_drag, finite_re, du)
     flight(X[b], V[b], tau, M[b], hs, u, gvec, gas[3], brownian and has_drag, seed, step,
@@ -562,7 +562,7 @@ def response(A, C, a, c, n, ra, rc, V, W, I, M, q, J, arm, tmp, out, apply):
 
 @njit(cache=True)
 def advance(nsteps, step, h, t_inject, n_next, x, v, r, m, mat, state, free, nfree, head, nxt, tdep, fhead, fnext,
-            fcells, nfc, glo, cell, nc, rdep, periodic, lo, hi, Lb, outflow, wgeom, wmat, flow, fp, grid, gas, gvec,
+            fcells, nfc, glo, cell, nc, rdep, periodic, lo, hi, Lb, outflow, wgeom, wmat, flow_k, fp, grid, gas, gvec,
             has_drag, finite_re, brownian, seed, gpart, gwall, coef, always_stick, ci, cj, ncon, counts,
             X, V, W, I, M, q, bid, mnext, nmem, ch, chI, chR, chs, xs, xe, xg, evt, evk, evp, evm, nev, mark):
     """Advance nsteps steps of length h from step number `step` (see the module docstring). Particles
@@ -607,7 +607,7 @@ def advance(nsteps, step, h, t_inject, n_next, x, v, r, m, mat, state, free, nfr
             b = free[f]
             nev[b] = 0
             start_flight(b, 0.0, step, h, X, V, W, I, q, bid, mnext, r, M, gas, has_drag, finite_re, brownian, seed,
-                         flow, fp, grid, gvec, ch, chI, chR, chs, xs, xe, nev, u, x1, v1)
+                         flow_k, fp, grid, gvec, ch, chI, chR, chs, xs, xe, nev, u, x1, v1)
             k = b
             while k >= 0:
                 for a in range(3):
@@ -752,7 +752,7 @@ def advance(nsteps, step, h, t_inject, n_next, x, v, r, m, mat, state, free, nfr
                     continue
                 nev[B] += 1
                 start_flight(B, s, step, h, X, V, W, I, q, bid, mnext, r, M, gas, has_drag, finite_re, brownian,
-                             seed, flow, fp, grid, gvec, ch, chI, chR, chs, xs, xe, nev, u, x1, v1)
+                             seed, flow_k, fp, grid, gvec, ch, chI, chR, chs, xs, xe, nev, u, x1, v1)
                 if nev[B] > MAX_EVENTS:
                     counts[C_TRUNCATED] += 1
                     freeze(B, mnext, ch, chR, xs, xe)

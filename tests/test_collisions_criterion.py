@@ -278,6 +278,32 @@ def test_cli_flag_runs_the_plate_example_with_the_criterion(tmp_path):
         assert (out / name).exists()
 
 
+CACHE_PROBE = """
+import sys
+from agglo.scene import Scene
+from criteria.collisions import CriterionModel, kernels
+CriterionModel(Scene.load(sys.argv[1])).advance(5)
+st = kernels().advance.stats
+print(sum(st.cache_hits.values()), sum(st.cache_misses.values()))
+"""
+
+
+def test_a_second_process_loads_the_criterion_kernel_from_the_cache():
+    """The criterion model's step in a new process comes from numba's on-disk cache: the fibre scene (a
+    cylinder flow) stepped in two processes one after the other, the second reports one cache hit and no
+    miss of the kernel's entry point. (It took the flow as a function argument, which numba types by the
+    function object, new in each process: every process compiled the kernel again, 15-45 s, and added an
+    entry to the cache.)"""
+    scene_file = str(ROOT / "agglo/scenes/fibre_deposition.toml")
+    counts = []
+    for _ in range(2):
+        p = subprocess.run([sys.executable, "-c", CACHE_PROBE, scene_file], capture_output=True, text=True,
+                           timeout=900)
+        assert p.returncode == 0, p.stderr
+        counts.append(tuple(int(w) for w in p.stdout.split()))
+    assert counts[1] == (1, 0), counts
+
+
 @pytest.mark.parametrize("name", ["fibre_loading.toml", "plate_loading.toml"])
 def test_loading_examples_run_scaled_down(tmp_path, name):
     """The two examples at scale, with their sources cut to 400 particles (the full runs are timed in
