@@ -31,6 +31,20 @@ def tau_of(r, rho=REF.rho, mu=MU, lam=LAM):
 
 
 # ----------------------------------------------------------------------------------------------- walls
+def test_wall_gaps_are_the_surface_distances_of_plane_and_cylinder():
+    """The set-up checks' gap (scene placement, LAMMPS import, deposit height) against plain geometry: a
+    3-4-5 triangle off a cylinder's axis, a plane tilted at 45 degrees; both with the axis/normal given
+    unnormalised, and a sphere's far side with radius -r."""
+    cyl = W.cylinder([1.0, 1.0, 0.0], [0.0, 0.0, 2.0], 0.5)
+    x = np.array([[4.0, 5.0, 7.0], [1.0, 1.0, -3.0]])
+    assert np.allclose(W.wall_gaps(cyl, x, np.array([1.0, 0.25])), [5.0 - 1.0 - 0.5, -0.25 - 0.5])
+    tilt = W.plane([0.0, 0.0, 0.0], [1.0, 1.0, 0.0])
+    assert np.allclose(W.wall_gaps(tilt, x, 0.5), [9 / math.sqrt(2) - 0.5, 2 / math.sqrt(2) - 0.5])
+    assert np.allclose(W.wall_gaps(tilt, x, -0.5), [9 / math.sqrt(2) + 0.5, 2 / math.sqrt(2) + 0.5])
+    for k, wg in enumerate((cyl, tilt)):                 # the same distance the engine's contact test takes
+        assert [W.wall_gap(wg, xi, 0.1) for xi in x] == pytest.approx(W.wall_gaps(wg, x, 0.1), rel=1e-14), k
+
+
 def test_cylinder_wall_normal_is_radial_and_rebound_matches_the_sphere_pair():
     r, Rc, v = 2.5e-6, 5e-6, 0.3
     heavy = REF.with_(rho=FIXED_BODY_RHO)         # an immovable sphere of the cylinder's radius: m* -> m
@@ -127,13 +141,17 @@ def test_flow_fields_equal_the_analytic_formulas():
     assert np.allclose(sample("cylinder", (U, R, 0, 0), (1.0, 0.3, 0)), [U, 0, 0], rtol=1e-9)
 
 
+# one particle: no contact model is needed, and without them each flow's kernel is small and the one
+# tests/test_lammps.py::test_drag_relaxation_in_each_flow compiles for its agglo side
+NO_CONTACT_MODELS = dict(normal="jkr", damping="none", sliding="none", rolling="none", twisting="none")
+
+
 def drag_system(flow, fp, r, tau, gas_rho=0.0, finite_re=False):
-    s = System(1, [REF], [-1.0] * 3, [1.0] * 3, [False] * 3, flow=flow, flow_params=fp,
-               gas=(MU, LAM, gas_rho, 293.15), finite_re=finite_re, dt=tau / 400)
-    return s
+    return System(1, [REF], [-1.0] * 3, [1.0] * 3, [False] * 3, flow=flow, flow_params=fp, sel=NO_CONTACT_MODELS,
+                  gas=(MU, LAM, gas_rho, 293.15), finite_re=finite_re, dt=tau / 400)
 
 
-@pytest.mark.slow                 # one kernel of its own to compile
+@pytest.mark.slow                 # a kernel of its own to compile without LAMMPS (see drag_system)
 def test_drag_relaxation_in_shear_flow_closed_form():
     """At rest at height y0 in u = G y: v_x = G y0 (1 - exp(-t/tau)), v_y = 0 (y stays y0)."""
     r, G, y0 = 1e-6, 1e3, 2e-4
@@ -146,7 +164,7 @@ def test_drag_relaxation_in_shear_flow_closed_form():
     assert s.x[0, 1] == y0 and s.v[0, 1] == 0.0
 
 
-@pytest.mark.slow                 # one kernel of its own to compile
+@pytest.mark.slow                 # a kernel of its own to compile without LAMMPS (see drag_system)
 def test_drag_relaxation_in_stagnation_flow_closed_form():
     """u = a x, v = -a y: tau x'' + x' = a x and tau y'' + y' = -a y; each is linear, so the state at t is
     expm(A t) applied to the initial state (A written out here)."""
@@ -166,7 +184,7 @@ def test_drag_relaxation_in_stagnation_flow_closed_form():
         assert abs(vk) > 0.05 * a * x0[k]               # the comparison is not of zeros
 
 
-@pytest.mark.slow                 # one kernel of its own to compile
+@pytest.mark.slow                 # a kernel of its own to compile without LAMMPS (see drag_system)
 def test_drag_in_potential_flow_past_a_cylinder_against_solve_ivp():
     from scipy.integrate import solve_ivp
     r, U, R = 0.5e-6, 1.0, 5e-6
@@ -194,7 +212,7 @@ def test_drag_in_potential_flow_past_a_cylinder_against_solve_ivp():
     assert np.hypot(*ref.y[:2]).min() > R + r
 
 
-@pytest.mark.slow                 # one kernel of its own to compile
+@pytest.mark.slow                 # a kernel of its own (finite-Re drag), small: no contact models
 def test_schiller_naumann_drag_against_solve_ivp():
     """A 20 um sphere released at rest in a 5 m/s stream (Re_0 = 13): dv/dt = (U - v) f(Re)/tau,
     f = 1 + 0.15 Re^0.687 (Cd = 24/Re f), Re = 2 r rho_g |U - v|/mu, integrated here with solve_ivp."""
