@@ -82,6 +82,7 @@ def flow_grid(x, fp, grid, u):
 
 FLOWS = {"uniform": flow_uniform, "shear": flow_shear, "stagnation": flow_stagnation,
          "cylinder": flow_cylinder, "grid": flow_grid}
+FLOW_NPARAMS = {"uniform": 3, "shear": 3, "stagnation": 5, "cylinder": 4, "grid": 6}
 FLOW_NUMBER = {name: k for k, name in enumerate(FLOWS)}
 
 
@@ -101,7 +102,6 @@ def flow_numbered(k, x, fp, grid, u):
         flow_cylinder(x, fp, grid, u)
     else:
         flow_grid(x, fp, grid, u)
-FLOW_NPARAMS = {"uniform": 3, "shear": 3, "stagnation": 5, "cylinder": 4, "grid": 6}
 
 
 @hot

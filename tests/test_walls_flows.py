@@ -109,16 +109,30 @@ def test_particle_stays_inside_a_box():
 
 
 # ----------------------------------------------------------------------------------------------- flows
-def sample(name, fp, x):
-    u = np.zeros(3)
-    fluid.FLOWS[name](np.asarray(x, float), np.asarray(fp, float), np.zeros((2, 2, 2, 3)), u)
+def sample(name, fp, x, grid=None):
+    """u(x) of flow ``name`` through its function, checked equal to the flow taken by number (the criterion
+    model's kernel takes it so: agglo.fluid.flow_numbered)."""
+    args = (np.asarray(x, float), np.asarray(fp, float), np.zeros((2, 2, 2, 3)) if grid is None else grid)
+    u, by_number = np.zeros(3), np.zeros(3)
+    fluid.FLOWS[name](*args, u)
+    fluid.flow_numbered(fluid.FLOW_NUMBER[name], *args, by_number)
+    assert np.array_equal(u, by_number), (name, u, by_number)
     return u
 
 
 def test_flow_fields_equal_the_analytic_formulas():
     rng = np.random.default_rng(3)
     G, a, U, R = 2.0e4, 3.0e4, 1.7, 5e-6
+    assert set(fluid.FLOW_NUMBER) == set(fluid.FLOWS)
+    assert sorted(fluid.FLOW_NUMBER.values()) == list(range(len(fluid.FLOWS)))
+    grid = rng.uniform(-1.0, 1.0, (2, 2, 2, 3))                     # one cell: x in [0, 1e-5]^3
     for x, y, z in rng.uniform(-2e-5, 2e-5, (20, 3)):
+        assert np.array_equal(sample("uniform", (1.5, -2.0, 0.25), (x, y, z)), [1.5, -2.0, 0.25])
+        # the grid flow inside its one cell: trilinear weights written out here
+        q = np.array([x, y, z]) % 1e-5 / 1e-5
+        want = np.einsum("i,j,k,ijkd->d", [1 - q[0], q[0]], [1 - q[1], q[1]], [1 - q[2], q[2]], grid)
+        assert np.allclose(sample("grid", (0.0, 0.0, 0.0, 1e-5, 1e-5, 1e-5), q * 1e-5, grid), want,
+                           rtol=1e-12, atol=1e-15)
         # shear, u = G y (gradient along y, flow along x)
         assert np.allclose(sample("shear", (G, 1, 0), (x, y, z)), [G * y, 0, 0], rtol=1e-14, atol=0)
         # stagnation onto a wall normal to y: u = a x, v = -a y (here about wall y = s, origin x = t0)
