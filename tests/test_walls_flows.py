@@ -155,8 +155,8 @@ def test_flow_fields_equal_the_analytic_formulas():
     assert np.allclose(sample("cylinder", (U, R, 0, 0), (1.0, 0.3, 0)), [U, 0, 0], rtol=1e-9)
 
 
-# one particle: no contact model is needed, and without them each flow's kernel is small and the one
-# tests/test_lammps.py::test_drag_relaxation_in_each_flow compiles for its agglo side
+# one particle: no contact model is needed, and without them each flow's kernel is the one
+# tests/test_lammps.py::test_drag_relaxation_in_each_flow compiles for its agglo side (one cold compile each)
 NO_CONTACT_MODELS = dict(normal="jkr", damping="none", sliding="none", rolling="none", twisting="none")
 
 
@@ -226,7 +226,7 @@ def test_drag_in_potential_flow_past_a_cylinder_against_solve_ivp():
     assert np.hypot(*ref.y[:2]).min() > R + r
 
 
-@pytest.mark.slow                 # a kernel of its own (finite-Re drag), small: no contact models
+@pytest.mark.slow                 # a kernel of its own (finite-Re drag)
 def test_schiller_naumann_drag_against_solve_ivp():
     """A 20 um sphere released at rest in a 5 m/s stream (Re_0 = 13): dv/dt = (U - v) f(Re)/tau,
     f = 1 + 0.15 Re^0.687 (Cd = 24/Re f), Re = 2 r rho_g |U - v|/mu, integrated here with solve_ivp."""
