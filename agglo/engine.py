@@ -167,13 +167,15 @@ class System:
         """Gap up to which a pair is listed: the largest JKR break distance, with margin, plus the skin (set
         at the first build from the live particles' largest radius). ``rmax``: that of a particle yet to come
         (the skin is then not set)."""
-        if rmax is None:
+        build = rmax is None
+        if build:
             live = self.r[self.alive] if self.alive.any() else self.r[:1]
             rmax = float(live.max())
-            if self.skin is None:
-                self.skin = max(0.1 * rmax, 4 * self.break_reach(rmax))
         dC = self.break_reach(rmax)
-        return 1.5 * dC + (self.skin if self.skin is not None else max(0.1 * rmax, 4 * dC)), rmax
+        skin = self.skin if self.skin is not None else max(0.1 * rmax, 4 * dC)
+        if build:
+            self.skin = skin
+        return 1.5 * dC + skin, rmax
 
     def break_reach(self, rmax):
         """The largest JKR break distance delta_C of spheres up to radius ``rmax``: delta_C grows with R and

@@ -76,6 +76,16 @@ MAX_TEMPERATURE = 1e4                        # K: a gas above this is a plasma
 MAX_VISCOSITY = 1e3                          # Pa s: far above any fluid a particle is carried in (glycerol 1.4)
 DRAG_STEPS = 10                              # steps per drag relaxation time of the quickest-relaxing particle
 SIGMAS = 3                                   # a log-normal source's radii lie within median gsd^(-/+ SIGMAS)
+MAX_GRAVITY = 1e8                            # m/s^2 (1e7 g): beyond any centrifuge, so a larger value is a typing error
+MAX_STEPS = 10 ** 12
+MAX_SCENE_BYTES = 64 * 2 ** 20                # a scene file is read whole: a device or a runaway file is refused above this
+MEMORY_PER_PARTICLE = 201                    # bytes per particle slot of the engine (README, "Memory")
+DEM_SECONDS_PER_PARTICLE_STEP = 2.8e-7       # the demo: 25 s once compiled for 8.8e7 particle-steps (run-time warning)
+MEMORY_PER_PAIR = 632                        # bytes per listed pair (benchmarks/coag.py prints it)
+FLOW_KEYS = {"uniform": {"velocity"}, "shear": {"rate", "gradient_axis", "flow_axis"},
+             "stagnation": {"strain_rate", "normal_axis", "tangential_axis", "wall_position", "origin"},
+             "cylinder": {"velocity", "radius", "center"}, "grid": {"file"}}
+GAS_KEYS = {"viscosity", "mean_free_path", "density", "temperature", "finite_re", "brownian"}
 
 
 def axis_distance(p, a, lo, hi, iterations=200):
@@ -93,8 +103,16 @@ def source_radii(size):
     """(smallest, largest) radius a source of ``size`` = ("mono", radius, 0) or ("lognormal", median, gsd)
     injects: the radius, or median gsd^(-/+ SIGMAS) (:func:`draw_radius`)."""
     kind, a, b = size
+    if kind == "mono":
+        return a, a
+    small, large = lognormal_span(a, b)
     lo, hi = RANGES["radius"][:2]        # (the scene refuses a source beyond them; this absorbs round-off)
-    return (a, a) if kind == "mono" else (max(a / b ** SIGMAS, lo), min(a * b ** SIGMAS, hi))
+    return max(small, lo), min(large, hi)
+
+
+def lognormal_span(median, gsd):
+    """median gsd^-SIGMAS, median gsd^+SIGMAS: the radii a truncated log-normal source draws between."""
+    return median / gsd ** SIGMAS, median * gsd ** SIGMAS
 
 
 def draw_radius(size, rng):
@@ -109,16 +127,6 @@ def draw_radius(size, rng):
         z = rng.standard_normal()
     lo, hi = source_radii(size)
     return min(max(float(a * np.exp(np.log(b) * z)), lo), hi)
-MAX_GRAVITY = 1e8                            # m/s^2 (1e7 g): beyond any centrifuge, so a larger value is a typing error
-MAX_STEPS = 10 ** 12
-MAX_SCENE_BYTES = 64 * 2 ** 20                # a scene file is read whole: a device or a runaway file is refused above this
-MEMORY_PER_PARTICLE = 201                    # bytes per particle slot of the engine (README, "Memory")
-DEM_SECONDS_PER_PARTICLE_STEP = 2.8e-7       # the demo: 25 s once compiled for 8.8e7 particle-steps (run-time warning)
-MEMORY_PER_PAIR = 632                        # bytes per listed pair (benchmarks/coag.py prints it)
-FLOW_KEYS = {"uniform": {"velocity"}, "shear": {"rate", "gradient_axis", "flow_axis"},
-             "stagnation": {"strain_rate", "normal_axis", "tangential_axis", "wall_position", "origin"},
-             "cylinder": {"velocity", "radius", "center"}, "grid": {"file"}}
-GAS_KEYS = {"viscosity", "mean_free_path", "density", "temperature", "finite_re", "brownian"}
 
 
 def _schema():
@@ -636,7 +644,7 @@ class Scene:
             sz = ("lognormal", self.radius(f"{w}.size.median", self.need(size, "median", w + ".size")),
                   self.num(f"{w}.size.gsd", self.need(size, "gsd", w + ".size"), lo=1.0, hi=GSD_MAX, lo_open=False))
             least, most = RANGES["radius"][:2]
-            small, large = sz[1] / sz[2] ** SIGMAS, sz[1] * sz[2] ** SIGMAS
+            small, large = lognormal_span(sz[1], sz[2])
             if small < least * (1 - 1e-9) or large > most * (1 + 1e-9):
                 self.err(f"{w}.size.gsd", f"{sz[2]!r} with median {sz[1]!r} m gives radii {small:.3g} .. {large:.3g} "
                                           f"m (median gsd^-+{SIGMAS:g}), outside the allowed radius range "

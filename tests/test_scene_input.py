@@ -497,17 +497,15 @@ def test_a_source_sphere_too_large_for_the_periodic_box_is_refused_before_the_ru
 
 def test_many_coincident_particles_are_refused_at_the_first_overlap_without_listing_their_pairs():
     """20000 particles at one point: the overlap check stops at the first pair (it used to list all 2e8
-    pairs first, 4.9 GB and 13 s); the message names the first two."""
+    pairs first, 4.9 GB and 13 s: the peak memory tells the two apart, so no test times it); the message names
+    the first two."""
     import resource
-    import time
     d = copy.deepcopy(BASE)
     d["particles"] = [{"positions": [[5e-5, 5e-5, 5e-5]] * 20000, "radius": 1e-7, "velocity": [0.0, 0.0, 0.0],
                        "material": "a"}]
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    t = time.process_time()
     msg = refused(d)
     assert "particles[0].positions[" in msg and "overlaps particles[0].positions[0] (gap -2e-07 m)" in msg, msg
-    assert time.process_time() - t < 5.0
     assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 500_000      # kB: well below 0.5 GB
 
 
