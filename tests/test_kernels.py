@@ -280,3 +280,71 @@ def test_parallel_kernels_store_only_through_locals():
     assert re.search(STORE_THROUGH_FIELD, "                P.F[i, k] += f[k]")
     assert re.search(STORE_THROUGH_FIELD, "    C.bond[q] = True")
     assert not re.search(STORE_THROUGH_FIELD, "    x, F = P.x, P.F") and not re.search(STORE_THROUGH_FIELD, "if P.a[i] == 0:")
+
+
+
+def one_d_stores_through_unpacked_names(src):
+    """(function, name, line) of each 1-D subscript store inside a prange loop of ``src`` to a name that the
+    function bound in a tuple assignment of several container fields (``a, b = C.a, C.b``)."""
+    import ast
+    hits = []
+    for fn in ast.walk(ast.parse(src)):
+        if not isinstance(fn, ast.FunctionDef):
+            continue
+        unpacked = set()
+        for node in ast.walk(fn):
+            if (isinstance(node, ast.Assign) and isinstance(node.targets[0], ast.Tuple)
+                    and isinstance(node.value, ast.Tuple)
+                    and all(isinstance(e, ast.Attribute) for e in node.value.elts)):
+                unpacked |= {e.id for e in node.targets[0].elts if isinstance(e, ast.Name)}
+        for loop in ast.walk(fn):
+            if not (isinstance(loop, ast.For) and isinstance(loop.iter, ast.Call)
+                    and getattr(loop.iter.func, "id", "") == "prange"):
+                continue
+            for node in ast.walk(loop):
+                targets = node.targets if isinstance(node, ast.Assign) else \
+                    [node.target] if isinstance(node, ast.AugAssign) else []
+                for t in targets:
+                    for sub in ast.walk(t):
+                        if (isinstance(sub, ast.Subscript) and isinstance(sub.value, ast.Name)
+                                and sub.value.id in unpacked and not isinstance(sub.slice, ast.Tuple)):
+                            hits.append((fn.name, sub.value.id, node.lineno))
+    return hits
+
+
+def test_parallel_kernels_bind_alone_each_1d_array_they_store():
+    """numba 0.68.1 also lost 1-D stores inside a prange to a local taken in a tuple assignment of four or
+    more container fields (``a, b, c, n = C.a, C.b, C.c, C.n``, then ``n[i] = ...`` in the prange: every
+    store lost, with four, five or all the fields; with two or three, or with ``n = C.n`` alone, they landed;
+    2-D stores ``x[i, k]`` landed either way). So a 1-D array that a parallel kernel writes is bound alone
+    (or is an argument): checked in the sources, the check shown to find a planted store, and the form the
+    kernels use shown to land."""
+    import importlib.resources
+    import inspect
+    from collections import namedtuple
+
+    import numpy as np
+    from numba import njit, prange
+
+    import agglo.partition
+    import coupling.track
+
+    Box = namedtuple("Box", "a b c n")
+
+    @njit(parallel=True)
+    def count_alone(box):
+        a, b, c = box.a, box.b, box.c
+        n = box.n
+        for i in prange(n.shape[0]):
+            n[i] = a[i] + b[i] + c[i]
+
+    box = Box(np.ones(100, np.int64), np.ones(100, np.int64), np.ones(100, np.int64), np.zeros(100, np.int64))
+    count_alone(box)
+    assert (box.n == 3).all()
+    sources = {"templates/many.py": (importlib.resources.files("agglo") / "templates" / "many.py").read_text(),
+               "partition.py": inspect.getsource(agglo.partition), "track.py": inspect.getsource(coupling.track)}
+    for name, src in sources.items():
+        assert not one_d_stores_through_unpacked_names(src), (name, one_d_stores_through_unpacked_names(src))
+    planted = ("def k(C):\n    a, n = C.a, C.n\n    for i in prange(3):\n        n[i] = a[i]\n"
+               "        a[i, 0] = 1.0\n")
+    assert one_d_stores_through_unpacked_names(planted) == [("k", "n", 4)]

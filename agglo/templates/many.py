@@ -106,7 +106,8 @@ def pair_pass(P, C, E, h, dt, power):
     the step's slip and stiffness work (NSLIP)."""
     x, v, w, F, T, invm, invI, r, mat = P.x, P.v, P.w, P.F, P.T, P.invm, P.invI, P.r, P.mat
     pairs, ph, pp, pg, pn, pf, pti, ptj = C.ij, C.h, C.p, C.g, C.n, C.f, C.ti, C.tj
-    prel, part, pbond = C.rel, C.part, C.bond
+    prel, part = C.rel, C.part
+    pbond = C.bond      # a 1-D array stored in the prange: bound alone (tests/test_kernels.py)
     mp, Lb, periodic = E.mp, E.Lb, E.periodic
     a, b = (2.0, -h) if power == 1 else (4.0, -4.0 * h)
     NQ = pairs.shape[0]
