@@ -367,7 +367,7 @@ class Runner:
         st = d["state"]
         meta = {k: v for k, v in st["_attrs"].items() if k != "checksum"}
         s = self.sysm
-        bad = check_state(s, self.scene, st, meta, self.total)
+        bad = check_state(s, self.scene, st, meta, self.total) or check_record(meta, d)
         if bad:
             self._refuse(path, f"state fails its invariants: {bad}")
         from .contact import layout as L
@@ -386,7 +386,7 @@ class Runner:
         self.escaped = int(meta["escaped"])
         self.resumed_from = s.step
         self.n_src = json.loads(meta["n_src"])
-        self.frames = [tuple(f) for f in json.loads(meta["frames"])]
+        self.frames = [tuple(f) for f in json.loads(meta["frames"])]       # (check_record: their form)
         # the frames before the checkpoint stay: each must be the file the run wrote (checkpoints before the
         # frames' SHA-256 were kept: whole VTU files)
         self.frame_sha = json.loads(meta.get("frame_sha256", "{}"))
@@ -510,6 +510,43 @@ def motion_invariant(x, v, lo, hi, time, rmax):
     reach = SPEED_MAX * time + 2.0 * rmax
     if len(x) and np.any((x < lo - reach) | (x > hi + reach)):
         return f"a particle lies farther outside the domain than {SPEED_MAX:g} m/s for {time:.3g} s takes it"
+    return None
+
+
+def check_record(meta, groups):
+    """The first fault (text) of a checkpoint's record of the outputs so far, or None: ``frames`` a list of
+    [time, name] with times finite, non-decreasing and at most the checkpoint's time, each name None or the
+    frame file ``frame_KKKKK.vtu`` of its index K; ``frame_sha256`` (if present) a map of those names to
+    64-digit hex SHA-256; one ``series_KKKKK`` group per frame, K = 0, 1, ..., whose attributes step (an
+    integer) and time (finite) are the frame's. Checked after :func:`check_state` (the counters' types)."""
+    try:
+        frames = json.loads(meta["frames"])
+        sha = json.loads(meta.get("frame_sha256", "{}"))
+    except ValueError as e:
+        return f"frames or frame_sha256 is not JSON ({e})"
+    tm = float(meta["time"])
+    last = 0.0
+    for k, f in enumerate(frames):
+        name = f"frame_{k:05d}.vtu"
+        if not (isinstance(f, list) and len(f) == 2 and isinstance(f[0], (int, float))
+                and not isinstance(f[0], bool) and f[1] in (None, name)):
+            return f"frame {k} is {f!r}, not [time, {name!r} or null]"
+        if not (math.isfinite(f[0]) and last <= f[0] <= tm):
+            return f"frame {k}'s time {f[0]!r} is not within [{last!r}, {tm!r}] (the previous frame's, the state's)"
+        last = f[0]
+    names = {f[1] for f in frames if f[1]}
+    if not (isinstance(sha, dict) and set(sha) <= names and all(
+            isinstance(h, str) and re.fullmatch(r"[0-9a-f]{64}", h) for h in sha.values())):
+        return "frame_sha256 is not a map of the frames' names to SHA-256 digests"
+    series = sorted(k for k in groups if k.startswith("series_"))
+    if series != [f"series_{k:05d}" for k in range(len(frames))]:
+        return f"{len(series)} series groups for {len(frames)} frames (series_00000 ... in order needed)"
+    for key, f in zip(series, frames):
+        at = groups[key].get("_attrs", {}) if isinstance(groups[key], dict) else {}
+        step, t = at.get("step"), at.get("time")
+        if not (isinstance(step, (int, np.integer)) and not isinstance(step, bool) and 0 <= step
+                and isinstance(t, (float, np.floating)) and t == f[0]):
+            return f"{key}: step {step!r} and time {t if t is None else str(t)!r} are not an integer step and the frame's time {f[0]!r}"
     return None
 
 

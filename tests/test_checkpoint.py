@@ -209,6 +209,47 @@ def test_state_failing_its_invariants_is_refused(ckpt, tmp_path, edit, needle):
     assert "invariants" in msg and needle in msg, msg
 
 
+def _series_attr(key, value):
+    def edit(d):
+        d["series_00000"]["_attrs"][key] = value
+    return edit
+
+
+def _meta(key, value):
+    def edit(d):
+        d["state"]["_attrs"][key] = value
+    return edit
+
+
+@pytest.mark.parametrize("edit,needle", [
+    (_meta("frames", "[[0.0]]"), "frame 0 is [0.0], not [time,"),
+    (_meta("frames", "[1]"), "frame 0 is 1"),
+    (_meta("frames", '[[0.0, 5]]'), "frame 0 is [0.0, 5]"),
+    (_meta("frames", '[[0.0, "../elsewhere.vtu"]]'), "frame 0 is [0.0, '../elsewhere.vtu']"),
+    (_meta("frames", '[[1e300, null]]'), "frame 0's time 1e+300 is not within"),
+    (_meta("frames", "[[0.0, null], [0.0, null]]"), "2 frames (series_00000 ... in order needed)"),
+    (_meta("frames", "[[0.0"), "unreadable counter (JSONDecodeError"),
+    (_meta("frame_sha256", "{"), "frames or frame_sha256 is not JSON"),
+    (_meta("frame_sha256", "5"), "frame_sha256 is not a map"),
+    (_meta("frame_sha256", '{"frame_00000.vtu": "00"}'), "frame_sha256 is not a map"),
+    (_series_attr("step", "q"), "series_00000: step 'q'"),
+    (_series_attr("time", 1.0), "the frame's time"),
+    (lambda d: d["series_00000"]["_attrs"].pop("time"), "series_00000: step"),
+])
+def test_re_signed_checkpoint_with_a_damaged_record_of_its_frames_is_refused(ckpt, tmp_path, edit, needle):
+    """The record of the outputs so far (frames, their SHA-256, the time-series groups), edited and the file
+    re-signed: one line naming the fault (it was a traceback: the record was read unchecked)."""
+    path, out = fresh_copy(ckpt, tmp_path)
+    p = str(out / "checkpoint.h5")
+    d = read_h5(p)
+    edit(d)
+    d["state"]["_attrs"].pop("checksum")
+    d["state"]["_attrs"]["checksum"] = checksum(d)
+    write_h5(p, d)
+    msg = refusal(path, out)
+    assert "invariants" in msg and needle in msg, msg
+
+
 def run_cli(*args):
     return subprocess.run([sys.executable, "-m", "agglo", *args], capture_output=True, text=True, timeout=900)
 
