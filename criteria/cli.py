@@ -81,6 +81,7 @@ def cmd_criterion(a):
 def cmd_criterion_report(a):
     from agglo.io import check_new_or_own, folder_lock
     from . import report
+    report.holdout_rows(a.sweeps)    # a bad --sweeps is refused before --out is made
     check_new_or_own(a.out)
     with folder_lock(a.out):
         vrows, sens, _, acc, orb = report.run(a.out, a.sweeps)

@@ -193,6 +193,8 @@ def run_fit(folder="sweeps", n_fit=300, n_holdout=300, seed=1, scheduler=None, w
     """The whole pipeline; returns the coefficient document (also written to ``out``)."""
     from agglo.errors import InputError
     from agglo.io import write_json
+    sweep.check_points(n_fit, "--n-fit", 10)       # (the CLI's least, agglo fit --help)
+    sweep.check_points(n_holdout, "--n-holdout", 10)
     if os.path.lexists(folder) and not os.path.isdir(folder):
         raise InputError(f"--sweeps {folder}: not a folder (give the folder that holds, or will hold, the sweeps' "
                          "results files)")

@@ -113,16 +113,46 @@ def dissipation_study(out):
     return res
 
 
+def holdout_rows(sweeps=None):
+    """The held-out V_CN records of folder ``sweeps`` (its holdout_vcn.jsonl, as agglo fit writes it; None:
+    the shipped sweeps) that the two studies use: (those of accuracy_study: usable, contact size within
+    the sweep's bound; those of orbital_check: usable pair points at theta >= 80 deg). A missing folder or
+    file, a record without its fields, or no record for either study: InputError in one line (checked by
+    the command before it writes anything)."""
+    from agglo.errors import InputError
+    from . import sweep
+    from .analytic import DATA
+    from .fit import contact_size, usable
+    sweeps = sweeps or str(DATA / "sweeps")
+    path = os.path.join(sweeps, "holdout_vcn.jsonl")
+    hint = "give the folder agglo fit wrote its sweeps into, or leave --sweeps out for the shipped ones"
+    if not os.path.isdir(sweeps):
+        raise InputError(f"--sweeps {sweeps}: not a folder ({hint})")
+    if not os.path.isfile(path):
+        raise InputError(f"--sweeps {sweeps}: no holdout_vcn.jsonl in it ({hint})")
+    try:
+        rows = usable(sweep.load(path))[0]
+        acc = [r for r, k in zip(rows, contact_size(rows) <= sweep.A0_OVER_R_MAX) if k] if rows else []
+        orb = [r for r in rows if r["r2"] != "wall" and r["theta"] >= 80.0]
+    except (KeyError, TypeError, ValueError) as e:
+        raise InputError(f"--sweeps {sweeps}: holdout_vcn.jsonl holds a record without its fields ({type(e).__name__}: "
+                         f"{e}); {hint}") from None
+    if not acc or not orb:
+        raise InputError(f"--sweeps {sweeps}: holdout_vcn.jsonl holds {len(acc)} usable V_CN records within the "
+                         f"contact-size bound and {len(orb)} pair points at 80 deg or more; both studies need at "
+                         f"least one ({hint})")
+    return acc, orb
+
+
 def accuracy_study(out, sweeps):
     """Held-out V_CN error and cost per evaluation (CPU time of this process, so that a shared machine does not
     charge others' work): analytic formulas, our formula, full DEM. Writes accuracy.md/.png into ``out``
     (None: only returns the rows, as agglo report accuracy tabulates them in its own report)."""
     import agglo
     from . import analytic, sweep
-    from .fit import contact_size, predict_vcn, usable
+    from .fit import predict_vcn
     from .formula import coefficients, outcome
-    rows = usable(sweep.load(os.path.join(sweeps, "holdout_vcn.jsonl")))[0]
-    rows = [r for r, k in zip(rows, contact_size(rows) <= sweep.A0_OVER_R_MAX) if k]
+    rows = holdout_rows(sweeps)[0]
     dem = np.array([r["v_cn"] for r in rows])
     from .fit import geometries
     from .kernel import G_ALPHA, G_ESTAR, G_GAMMA
@@ -190,13 +220,11 @@ def orbital_check(sweeps):
 
     For held-out pair and fibre points at theta >= 80 deg whose V_CN is well below V_CN0 (ratio < 0.95), an
     elliptic boundary through the DEM point gives V_T,max = V_CN tan(theta)/sqrt(1 - (V_CN/V_CN0)^2)."""
-    from . import sweep
-    from .fit import geometries, usable
+    from .fit import geometries
     from .kernel import G_KFC, speeds
     from .formula import coefficients
     c, _ = coefficients()
-    rows = [r for r in usable(sweep.load(os.path.join(sweeps, "holdout_vcn.jsonl")))[0]
-            if r["r2"] != "wall" and r["theta"] >= 80.0]
+    rows = holdout_rows(sweeps)[1]
     ratios = []
     for r, (g, _, R, meff, L) in zip(rows, geometries(rows)):
         v0 = speeds(R, meff, L, g, c)[0]
@@ -212,6 +240,7 @@ def orbital_check(sweeps):
 def run(out="criterion_report", sweeps=None):
     from .analytic import DATA
     sweeps = sweeps or str(DATA / "sweeps")
+    holdout_rows(sweeps)            # refused before anything is written
     t0 = time.perf_counter()
     vrows, sens = vcn_study(out)
     diss = dissipation_study(out)

@@ -38,6 +38,9 @@ DOMAIN = dict(theta=(0.0, 89.0), radius=(0.1e-6, 50e-6), ratio=(0.01, 1.0), E=(5
               gamma=(0.005, 0.05), e0=(0.3, 0.95), mu=(0.0, 0.6), xi_crit=(1e-9, 1e-8))
 FAMILIES = dict(pair=0.4, wall=0.2, fibre=0.2, unlike=0.2)
 MU_ZERO_FRACTION = 0.1
+# the most points one sweep draws: :func:`sample` holds them all (about 620 bytes and 160 us each), and each
+# is a DEM bisection; a larger study is several sweeps (seeds) into several results files
+MAX_POINTS = 1_000_000
 A0_OVER_R_MAX = 0.12      # validity of the fitted formula: JKR contact radius small against R
 FIBRE_RHO = FIXED_BODY_RHO     # a fibre run by the pair engine: a sphere of radius RC too heavy to move
 MATERIAL_KEYS = ("E", "gamma", "e0", "mu", "xi_crit")
@@ -50,9 +53,19 @@ def _material_values(rng, domain):
                 mu=mu, xi_crit=logu(*domain["xi_crit"]))
 
 
+def check_points(n, name="--n", least=1):
+    """InputError (one line naming ``name``, the value and the range) unless least <= n <= MAX_POINTS."""
+    from agglo.errors import InputError
+    if not least <= n <= MAX_POINTS:
+        raise InputError(f"{name} {n} is outside the allowed range [{least}, {MAX_POINTS}] (the points of one sweep; a "
+                         "larger study is several sweeps with other seeds)")
+
+
 def sample(n, seed, domain=DOMAIN, families=FAMILIES, kind="vcn", speed_factor=(1.02, 30.0)):
     """n random points inside the domain (log-uniform for scale quantities), families drawn with the given
-    fractions. ``kind='impact'`` adds a speed factor: v = factor V_CN0/cos(theta) (the runner fills in v)."""
+    fractions. ``kind='impact'`` adds a speed factor: v = factor V_CN0/cos(theta) (the runner fills in v).
+    At most MAX_POINTS (:func:`check_points`)."""
+    check_points(n)
     rng = np.random.default_rng(seed)
     logu = lambda lo, hi: float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
     names, w = list(families), np.array(list(families.values()), float)

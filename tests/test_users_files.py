@@ -107,6 +107,32 @@ def test_sweep_results_and_scheduler_refused_in_one_line(tmp_path, capsys):
     assert not (tmp_path / "c.json").exists()
 
 
+def test_sweep_sizes_and_criterion_report_sweeps_refused_before_anything_is_written(tmp_path, capsys):
+    """A sweep of 1e14 points ran out of memory drawing them, silently; criterion-report with a --sweeps that
+    is not a folder of sweeps ended in a traceback after 20 s, leaving plots and tables in --out. Both are
+    refused in one line before anything is written."""
+    res = tmp_path / "s.jsonl"
+    _refused(["sweep", "--n", "99999999999999", "--workers", "0", "--results", res], capsys,
+             r"--n 99999999999999 is outside the allowed range \[1, 1000000\]")
+    _refused(["fit", "--n-holdout", "2000000", "--workers", "0", "--sweeps", tmp_path / "sw", "--out",
+              tmp_path / "c.json"], capsys, r"--n-holdout 2000000 is outside the allowed range \[10, 1000000\]")
+    assert not res.exists() and not (tmp_path / "sw").exists() and not (tmp_path / "c.json").exists()
+    (tmp_path / "afile").write_text("x\n")
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "holdout_vcn.jsonl").write_text('{"key": 1}\n')
+    (tmp_path / "none").mkdir()
+    (tmp_path / "none" / "holdout_vcn.jsonl").write_text("")
+    for sweeps, needle in (("missing", "not a folder"), ("afile", "not a folder"),
+                           ("empty", "no holdout_vcn.jsonl in it"),
+                           ("mine", r"holds a record without its fields \(KeyError: 'status'\)"),
+                           ("none", "holds 0 usable V_CN records")):
+        out = tmp_path / "report"
+        _refused(["criterion-report", "--sweeps", tmp_path / sweeps, "--out", out], capsys,
+                 rf"--sweeps .*{sweeps}: .*{needle}")
+        assert not out.exists()
+
+
 def test_damaged_inputs_of_the_exports_and_imports_refused(tmp_path, capsys):
     run = _run(tmp_path)
     for junk in (b"", b"not hdf5 at all", (run / "timeseries.h5").read_bytes()[:300]):
