@@ -367,7 +367,7 @@ class Runner:
         st = d["state"]
         meta = {k: v for k, v in st["_attrs"].items() if k != "checksum"}
         s = self.sysm
-        bad = check_state(s, self.scene, st, meta, self.total) or check_record(meta, d)
+        bad = check_state(s, self.scene, st, meta, self.total) or check_record(meta, d, float(meta["time"]))
         if bad:
             self._refuse(path, f"state fails its invariants: {bad}")
         from .contact import layout as L
@@ -513,18 +513,21 @@ def motion_invariant(x, v, lo, hi, time, rmax):
     return None
 
 
-def check_record(meta, groups):
-    """The first fault (text) of a checkpoint's record of the outputs so far, or None: ``frames`` a list of
-    [time, name] with times finite, non-decreasing and at most the checkpoint's time, each name None or the
-    frame file ``frame_KKKKK.vtu`` of its index K; ``frame_sha256`` (if present) a map of those names to
-    64-digit hex SHA-256; one ``series_KKKKK`` group per frame, K = 0, 1, ..., whose attributes step (an
-    integer) and time (finite) are the frame's. Checked after :func:`check_state` (the counters' types)."""
+def check_record(meta, groups, tm, every_frame=True):
+    """The first fault (text) of a checkpoint's record of the outputs so far, or None. ``meta``: the state's
+    attributes, ``groups``: the file's groups, ``tm``: the state's time. ``frames`` a JSON list of [time,
+    name], times finite, non-decreasing and at most tm, each name null or the frame file ``frame_KKKKK.vtu``
+    of its index K; ``frame_sha256`` (if present) a JSON map of those names to 64-digit hex SHA-256;
+    groups ``series_00000``, ``series_00001``, ... whose attributes step (a whole number) and time (finite,
+    non-decreasing, at most tm) are, with ``every_frame``, those of the frames one by one (the full DEM
+    keeps a series entry per frame; the criterion model one every few)."""
     try:
         frames = json.loads(meta["frames"])
         sha = json.loads(meta.get("frame_sha256", "{}"))
-    except ValueError as e:
-        return f"frames or frame_sha256 is not JSON ({e})"
-    tm = float(meta["time"])
+    except (KeyError, TypeError, ValueError) as e:
+        return f"frames or frame_sha256 is missing or not JSON ({e})"
+    if not isinstance(frames, list):
+        return "frames is not a list"
     last = 0.0
     for k, f in enumerate(frames):
         name = f"frame_{k:05d}.vtu"
@@ -539,14 +542,20 @@ def check_record(meta, groups):
             isinstance(h, str) and re.fullmatch(r"[0-9a-f]{64}", h) for h in sha.values())):
         return "frame_sha256 is not a map of the frames' names to SHA-256 digests"
     series = sorted(k for k in groups if k.startswith("series_"))
-    if series != [f"series_{k:05d}" for k in range(len(frames))]:
-        return f"{len(series)} series groups for {len(frames)} frames (series_00000 ... in order needed)"
-    for key, f in zip(series, frames):
+    if series != [f"series_{k:05d}" for k in range(len(series))] or (every_frame and len(series) != len(frames)):
+        return (f"{len(series)} series groups for {len(frames)} frames (series_00000 ... in order"
+                f"{', one per frame' if every_frame else ''})")
+    last = 0.0
+    for k, key in enumerate(series):
         at = groups[key].get("_attrs", {}) if isinstance(groups[key], dict) else {}
         step, t = at.get("step"), at.get("time")
+        want = frames[k][0] if every_frame else None
         if not (isinstance(step, (int, np.integer)) and not isinstance(step, bool) and 0 <= step
-                and isinstance(t, (float, np.floating)) and t == f[0]):
-            return f"{key}: step {step!r} and time {t if t is None else str(t)!r} are not an integer step and the frame's time {f[0]!r}"
+                and isinstance(t, (float, np.floating)) and last <= t <= tm and (want is None or t == want)):
+            step = int(step) if isinstance(step, np.integer) else step
+            return (f"{key}: step {step!r} and time {t if t is None else float(t)!r} are not a whole step and a "
+                    f"time in [{last!r}, {tm!r}]{'' if want is None else f' equal to its frame' + chr(39) + f's {want!r}'}")
+        last = float(t)
     return None
 
 

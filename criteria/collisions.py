@@ -479,7 +479,7 @@ class CriterionRun:
         and of this scene's shapes."""
         import json
         from agglo.output import read_h5
-        from agglo.run import checksum, first_difference
+        from agglo.run import check_record, checksum, first_difference
         path = self.checkpoint_path
         if not os.path.isfile(path):
             self._refuse("no checkpoint (set output.checkpoint_every to write one)")
@@ -521,7 +521,7 @@ class CriterionRun:
             self._refuse(f"state fails its invariants: step {step!r} is not a whole number")
         if not 0 <= step <= self.total:
             self._refuse(f"state fails its invariants: step {int(step)} is outside [0, {self.total}] (the run's end)")
-        bad = check_state(m, st, int(step))
+        bad = check_state(m, st, int(step)) or check_record(meta, d, int(step) * m.h, every_frame=False)
         if bad:
             self._refuse(f"state fails its invariants: {bad}")
         return d

@@ -227,13 +227,13 @@ def _meta(key, value):
     (_meta("frames", '[[0.0, 5]]'), "frame 0 is [0.0, 5]"),
     (_meta("frames", '[[0.0, "../elsewhere.vtu"]]'), "frame 0 is [0.0, '../elsewhere.vtu']"),
     (_meta("frames", '[[1e300, null]]'), "frame 0's time 1e+300 is not within"),
-    (_meta("frames", "[[0.0, null], [0.0, null]]"), "2 frames (series_00000 ... in order needed)"),
+    (_meta("frames", "[[0.0, null], [0.0, null]]"), "2 frames (series_00000 ... in order, one per frame)"),
     (_meta("frames", "[[0.0"), "unreadable counter (JSONDecodeError"),
-    (_meta("frame_sha256", "{"), "frames or frame_sha256 is not JSON"),
+    (_meta("frame_sha256", "{"), "frames or frame_sha256 is missing or not JSON"),
     (_meta("frame_sha256", "5"), "frame_sha256 is not a map"),
     (_meta("frame_sha256", '{"frame_00000.vtu": "00"}'), "frame_sha256 is not a map"),
     (_series_attr("step", "q"), "series_00000: step 'q'"),
-    (_series_attr("time", 1.0), "the frame's time"),
+    (_series_attr("time", 1.0), "series_00000: step 0 and time 1.0 are not a whole step and a time in"),
     (lambda d: d["series_00000"]["_attrs"].pop("time"), "series_00000: step"),
 ])
 def test_re_signed_checkpoint_with_a_damaged_record_of_its_frames_is_refused(ckpt, tmp_path, edit, needle):

@@ -630,6 +630,9 @@ def criterion_checkpoint(tmp_path_factory):
     (lambda st: st["M"].__setitem__(0, st["M"][0] * 1e6), "a body's member count or mass is not its members'"),
     (lambda st: st["counts"].__setitem__(7, st["counts"][7] + 24), "injected, blocked and waiting counts"),
     (lambda st: st["rdep"].__setitem__(0, 1.0), "rdep 1.0 is not the largest deposited radius"),
+    (lambda st: st["_attrs"].update(frames="[[0.0]]"), "frame 0 is [0.0], not [time,"),
+    (lambda st: st["_attrs"].update(frames="[[0.0"), "frames or frame_sha256 is missing or not JSON"),
+    (lambda st: st["_attrs"].update(frames='[[0.0, "../x.vtu"]]'), "frame 0 is [0.0, '../x.vtu']"),
 ])
 def test_a_re_signed_checkpoint_with_an_impossible_state_is_refused(criterion_checkpoint, tmp_path, capsys, edit,
                                                                    needle):
