@@ -396,11 +396,7 @@ class Runner:
                 self._refuse(path, f"{name}, a frame written before the checkpoint, is missing, damaged or changed; "
                                    "the run cannot be resumed as it was written (start it again with --force)")
         self.saved_step = s.step
-        self.series = []
-        for key in sorted(k for k in d if k.startswith("series_")):
-            fr = d[key]
-            at = fr.pop("_attrs")
-            self.series.append(dict(fr, time=float(at["time"]), step=int(at["step"])))
+        self.series = series_of(d)
         if self.progress:
             self.stream.write(f"resumed from {path} at step {s.step} (t = {s.time:.4e} s)\n")
 
@@ -511,6 +507,17 @@ def motion_invariant(x, v, lo, hi, time, rmax):
     if len(x) and np.any((x < lo - reach) | (x > hi + reach)):
         return f"a particle lies farther outside the domain than {SPEED_MAX:g} m/s for {time:.3g} s takes it"
     return None
+
+
+def series_of(groups):
+    """The time-series entries of a checkpoint's groups ``series_00000``, ... (checked by :func:`check_record`),
+    in order, each its arrays with its time and step."""
+    out = []
+    for key in sorted(k for k in groups if k.startswith("series_")):
+        fr = dict(groups[key])
+        at = fr.pop("_attrs")
+        out.append(dict(fr, time=float(at["time"]), step=int(at["step"])))
+    return out
 
 
 def check_record(meta, groups, tm, every_frame=True):

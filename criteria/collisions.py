@@ -528,17 +528,14 @@ class CriterionRun:
 
     def _load(self):
         import json
+        from agglo.run import series_of
         d = self._verified()
         st, m = d["state"], self.model
         for k in STATE:
             getattr(m, k)[...] = st[k]
         m.step = int(st["_attrs"]["step"])
         self.frames = [tuple(f) for f in json.loads(st["_attrs"]["frames"])]
-        self.series = []
-        for key in sorted(k for k in d if k.startswith("series_")):
-            fr = d[key]
-            at = fr.pop("_attrs")
-            self.series.append(dict(fr, time=float(at["time"]), step=int(at["step"])))
+        self.series = series_of(d)
 
     def _print(self, force=False):
         if not self.progress:
