@@ -382,26 +382,42 @@ def build_parser(argv=None):
     return p
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (a batch scheduler's time limit, ``kill``), raised in the main thread: handled as Ctrl-C is."""
+
+
+def _terminated(signum, frame):
+    raise Terminated
+
+
 def main(argv=None):
+    import signal
+    import threading
     argv = sys.argv[1:] if argv is None else list(argv)
     a = build_parser(argv).parse_args(argv)
+    main_thread = threading.current_thread() is threading.main_thread()
+    before = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
     try:
         a.func(a)
     except InputError as e:
         sys.stderr.write(f"agglo: error: {e}\n")
         return 2
-    except KeyboardInterrupt:           # Ctrl-C: one line, no traceback; written files are whole (atomic writes)
+    except KeyboardInterrupt as e:      # Ctrl-C, SIGTERM: one line, no traceback; written files are whole (atomic)
         hint = ""
         if "agglo.run" in sys.modules:     # off a run's progress line (it ends in a carriage return)
             sys.modules["agglo.run"].close_progress_line()
         if a.func is cmd_run:
             hint = ("; a scene that writes checkpoints (output.checkpoint_every) goes on from its last one with the "
                     "same command and --resume")
-        sys.stderr.write(f"agglo: interrupted{hint}\n")
-        return 130
+        term = isinstance(e, Terminated)
+        sys.stderr.write(f"agglo: {'terminated (SIGTERM)' if term else 'interrupted'}{hint}\n")
+        return 128 + signal.SIGTERM if term else 130
     except BrokenPipeError:             # `agglo ... | head`: the reader left; nothing more to say
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())   # no second error at exit
         return 0
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, before)
     return 0
 
 

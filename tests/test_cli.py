@@ -137,6 +137,25 @@ def test_ctrl_c_is_one_line_and_exit_130(monkeypatch, capsys):
     assert err.startswith("\r t = 1e-06 s  step 10/100   \nagglo: interrupted; ") and err.count("\n") == 2, err
 
 
+def test_sigterm_is_one_line_and_exit_143_like_ctrl_c(monkeypatch, capsys):
+    """A batch scheduler's time limit (SIGTERM) ended a run with no word (rc -15); it is now handled as
+    Ctrl-C is: one line (with the --resume hint for a run), exit 128 + 15, and the handler put back."""
+    import signal
+    import time
+    import agglo.cli as cli
+
+    def killed(a):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)                   # the handler raises here
+        raise AssertionError("not terminated")
+    before = signal.getsignal(signal.SIGTERM)
+    monkeypatch.setattr(cli, "cmd_run", killed)
+    assert main(["run", os.path.join(EXAMPLES, "coagulation_box.toml")]) == 143
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and err.startswith("agglo: terminated (SIGTERM); ") and "--resume" in err, err
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
 def test_impact_parameter_and_spin_flags(capsys):
     assert main(["collide", "--v", "0.3", "--b", "2.5e-6", "--omega1", "0,0,1e5", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
