@@ -560,8 +560,9 @@ def check_record(meta, groups, tm, every_frame=True):
         if not (isinstance(step, (int, np.integer)) and not isinstance(step, bool) and 0 <= step
                 and isinstance(t, (float, np.floating)) and last <= t <= tm and (want is None or t == want)):
             step = int(step) if isinstance(step, np.integer) else step
-            return (f"{key}: step {step!r} and time {t if t is None else float(t)!r} are not a whole step and a "
-                    f"time in [{last!r}, {tm!r}]{'' if want is None else f' equal to its frame' + chr(39) + f's {want!r}'}")
+            t = None if t is None else float(t) if isinstance(t, (float, np.floating)) else t
+            same = "" if want is None else f" equal to its frame's {want!r}"
+            return f"{key}: step {step!r} and time {t!r} are not a whole step and a time in [{last!r}, {tm!r}]{same}"
         last = float(t)
     return None
 
