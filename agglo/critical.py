@@ -87,10 +87,14 @@ def critical_velocity(r1=2.5e-6, r2=2.5e-6, theta=0.0, rtol=1e-3, material=None,
                               "every collision rebounds")
     v0 = math.sqrt(2.0 * U_b / s.pp.m_eff) / math.cos(math.radians(theta))
     v_floor, v_ceil = RANGES["speed"][:2]  # the impact speeds collide() represents
-    lo = check_range("v_min", v_min, v_floor, None, False, unit="m/s") if v_min is not None else \
+    lo = check_range("v_min", v_min, v_floor, v_ceil, False, True, unit="m/s") if v_min is not None else \
         max(SCAN_LO * v0, v_floor)
     hi = check_range("v_max", v_max, lo, v_ceil, hi_open=False, unit="m/s") if v_max is not None else \
         min(SCAN_HI * v0, v_ceil)
+    if hi <= lo and (v_min is not None or v_max is not None):
+        raise InputError(f"v_min = {lo:g} m/s is at or above the top of the scan, {hi:g} m/s (v_max, or {SCAN_HI:g} x "
+                         f"the estimate V_C ~ {v0:.3g} m/s when v_max is not given): give v_max above v_min, at most "
+                         f"{v_ceil:g} m/s")
     if v_min is None and v_max is None and lo >= v_ceil:
         lo = v_ceil / SCAN_RATIO      # the estimate is above every speed represented: scan down from the top
     if hi <= lo:

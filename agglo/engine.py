@@ -61,9 +61,14 @@ class System:
         from .kernels import generate
         if region_walls not in REGION_WALL_MODES:
             raise ValueError(f"region_walls {region_walls!r} is not one of {', '.join(REGION_WALL_MODES)}")
+        lo, hi = box_lo, box_hi = check_box(box_lo, box_hi, periodic)
+        if not (isinstance(capacity, (int, np.integer)) and not isinstance(capacity, bool) and capacity >= 0):
+            raise ValueError(f"System: capacity {capacity!r} is not a whole number >= 0")
+        if not (isinstance(dt, (int, float, np.number)) and math.isfinite(dt) and dt > 0):
+            raise ValueError(f"System: dt {dt!r} s is not a finite time step > 0")
+        if not len(materials):
+            raise ValueError("System: no materials (give at least one agglo.Material)")
         self.N = int(capacity)
-        lo = np.asarray(box_lo, float)
-        hi = np.asarray(box_hi, float)
         self.hi = hi
         wgeom = np.array(walls, dtype=np.float64).reshape(-1, 8)
         self.sel = dict(sel or DEFAULT_SELECTION)
@@ -117,9 +122,12 @@ class System:
 
     # ------------------------------------------------------------------ particles
     def add(self, x, v, r, rho, mat=0, w=None):
-        """Add particles (arrays). Returns their ids (their slots until a renumbering, System.ids). Refuses
-        overlaps with live particles."""
-        x, v, r = np.atleast_2d(x).astype(float), np.atleast_2d(v).astype(float), np.atleast_1d(r).astype(float)
+        """Add particles (arrays: x, v (n, 3), r (n,), rho and mat one per particle or one for all, w (n, 3)
+        or None). Returns their ids (their slots until a renumbering, System.ids). Each value is checked
+        (:func:`check_particles`: shapes, finite, radius, speed and density in their ranges, a defined
+        material, inside the box); overlaps are not (a loaded deposit overlaps by its bonds; scenes refuse
+        overlapping placements)."""
+        x, v, r, rho, mat, w = check_particles(x, v, r, rho, mat, w, len(self.mp), self.lo, self.hi)
         n = len(r)
         idx = np.arange(self.count, self.count + n)
         if idx[-1] >= self.N if n else False:
@@ -127,7 +135,7 @@ class System:
         self.x[idx], self.v[idx], self.r[idx] = x, v, r
         if w is not None:
             self.w[idx] = w
-        m = 4.0 / 3.0 * np.pi * r ** 3 * np.broadcast_to(rho, r.shape)
+        m = 4.0 / 3.0 * np.pi * r ** 3 * rho
         self.invm[idx] = 1.0 / m
         self.invI[idx] = 1.0 / (0.4 * m * r * r)
         self.mat[idx] = mat
@@ -140,8 +148,12 @@ class System:
 
     def remove(self, idx):
         """Take particles out (outflow). Their kinetic energy and the energy stored in their contacts leave
-        the budget as 'energy out'; their bonds are released on purpose."""
+        the budget as 'energy out'; their bonds are released on purpose. ``idx``: live slots."""
         idx = np.atleast_1d(idx)
+        if idx.dtype.kind not in "iu" or idx.ndim != 1 or np.any((idx < 0) | (idx >= self.N)) \
+                or not self.alive[idx].all():
+            raise ValueError(f"System.remove: {idx.tolist()!r} are not all slots of live particles "
+                             f"(whole numbers in [0, {self.N}))")
         gone = np.zeros(self.N, bool)
         gone[idx] = True
         out = 0.5 * ((self.v[idx] ** 2).sum(1) / self.invm[idx]).sum() \
@@ -249,6 +261,12 @@ class System:
         SERIAL_BELOW live particles the kernels run on one thread: there the cost of starting and joining
         the threads twice a step exceeds the work (COAG2K: 0.0148 us per particle-step on one thread,
         0.0182 on two). The result does not depend on the thread count."""
+        if not (isinstance(nsteps, (int, np.integer)) and not isinstance(nsteps, bool) and nsteps >= 0):
+            raise ValueError(f"System.run: nsteps {nsteps!r} is not a whole number >= 0")
+        if not self.alive.any():                # nothing to move: the clock runs on
+            self.step += int(nsteps)
+            self.time = self.step * self.dt
+            return
         if self.ke0 is None:
             self.ke0 = self.kinetic()
             self._first_forces()
@@ -336,6 +354,71 @@ class System:
                     energy_in_injected=float(t[TOT_IN]), energy_out_removed=float(t[TOT_OUT]),
                     conservative_work=float(W[W_NEL] + W[W_TS] + W[W_RS] + W[W_QS]),
                     closure_error=float(closure / scale), closure_error_J=float(closure))
+
+
+def check_box(lo, hi, periodic):
+    """(lo, hi) as float arrays of three finite coordinates with lo < hi, and three periodic flags; else
+    ValueError in one line."""
+    try:
+        lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"System: box corners {lo!r}, {hi!r} are not three numbers each") from None
+    if lo.shape != (3,) or hi.shape != (3,) or len(periodic) != 3:
+        raise ValueError(f"System: box corners and periodic flags need three values each (got {lo.shape}, "
+                         f"{hi.shape}, {len(periodic)})")
+    if not (np.isfinite(lo).all() and np.isfinite(hi).all() and (lo < hi).all()):
+        raise ValueError(f"System: box {lo.tolist()} .. {hi.tolist()} m needs finite corners with lo < hi on "
+                         "every axis")
+    return lo, hi
+
+
+def check_particles(x, v, r, rho, mat, w, nmat, lo, hi):
+    """The arguments of :meth:`System.add` as arrays of the engine's types, each value checked: r (n,) in
+    RANGES['radius']; x, v (and w when given) (n, 3) and finite; |v| at most RANGES['speed']'s largest; rho
+    (one, or one per particle) in RANGES['rho'] or FIXED_BODY_RHO; mat (one, or one per particle) whole
+    numbers in [0, nmat); x inside the box [lo, hi] on every axis. Else ValueError in one line naming the
+    first bad value and its range."""
+    from .materials import FIXED_BODY_RHO, RANGES
+
+    def floats(a, name, shape, one_for_all=False):
+        try:
+            a = np.asarray(a)
+        except ValueError:                  # ragged
+            a = np.asarray(None)
+        if a.dtype.kind not in "iuf":
+            raise ValueError(f"System.add: {name} is not numbers (in SI units)")
+        a = a.astype(float)
+        if one_for_all and a.ndim == 0:
+            a = np.broadcast_to(a, shape)
+        if a.shape != shape:
+            raise ValueError(f"System.add: {name} has shape {a.shape}, need {shape}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"System.add: {name} holds NaN or inf")
+        return a
+
+    r = floats(np.atleast_1d(r), "r", (np.size(r),))
+    n = len(r)
+    x, v = floats(np.atleast_2d(x), "x", (n, 3)), floats(np.atleast_2d(v), "v", (n, 3))
+    w = None if w is None else floats(np.atleast_2d(w), "w", (n, 3))
+    rho = floats(rho, "rho", (n,), one_for_all=True)
+    speed = np.sqrt((v * v).sum(1))
+    (rlo, rhi), vmax, (dlo, dhi) = RANGES["radius"][:2], RANGES["speed"][1], RANGES["rho"][:2]
+    for bad, value, what in (
+            (~((r >= rlo) & (r <= rhi)), r, f"radius {{}} m is outside [{rlo:g}, {rhi:g}] m"),
+            (speed > vmax, speed, f"speed {{}} m/s is above {vmax:g} m/s, the fastest impact the contact model takes"),
+            (~(((rho >= dlo) & (rho <= dhi)) | (rho == FIXED_BODY_RHO)), rho,
+             f"density {{}} kg/m^3 is outside [{dlo:g}, {dhi:g}] kg/m^3"),
+            (~((x >= lo) & (x <= hi)).all(1), x, f"position {{}} m is outside the box {lo.tolist()} .. {hi.tolist()} m")):
+        if bad.any():
+            k = int(np.argmax(bad))
+            shown = value[k].tolist() if value.ndim == 2 else float(value[k])
+            raise ValueError(f"System.add: particle {k}'s " + what.format(shown))
+    mat = np.asarray(mat)
+    mat = np.broadcast_to(mat, (n,)) if mat.ndim == 0 else mat
+    if mat.shape != (n,) or mat.dtype.kind not in "iu" or np.any((mat < 0) | (mat >= nmat)):
+        raise ValueError(f"System.add: mat {mat.tolist()!r} is not one whole number in [0, {nmat}) (a row of the "
+                         "materials) for all or for each particle")
+    return x, v, r, rho, mat.astype(np.int64), w
 
 
 # the flat names of the containers' arrays (the System API of the benchmarks, tests, analysis and output)

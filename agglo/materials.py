@@ -199,6 +199,9 @@ def pair_properties(r1, m1: Material, r2, m2: Material) -> PairProperties:
     wall = r2 is None or r2 == math.inf
     if not wall:
         r2 = check_radius("r2", r2)
+    for name, m in (("m1", m1), ("m2", m2)):
+        if not isinstance(m, Material):
+            raise InputError(f"{name} = {m!r}: give an agglo.Material")
     v1 = [getattr(m1, k) for k in MATERIAL_FIELDS]
     v2 = [getattr(m2, k) for k in MATERIAL_FIELDS]
     R, meff, E_eff, G_eff, gam, e0, mu, xi = effective_pair(r1, *v1, math.inf if wall else r2, *v2)

@@ -100,10 +100,27 @@ class CollisionResult:
 
 
 def _vec(name, v):
+    if v is not None and (np.ndim(v) != 1 or isinstance(v, (str, bytes))):
+        raise InputError(f"{name} = {v!r}: give 3 components (rad/s), e.g. (0, 0, 100)")
     v = [check_finite(f"{name}[{i}]", x) for i, x in enumerate(v)] if v is not None else [0.0] * 3
     if len(v) != 3:
         raise InputError(f"{name} must have 3 components, got {len(v)}")
     return np.array(v, dtype=np.float64)
+
+
+def _switch(name, value):
+    """A model switch (damping, sliding, rolling, twisting): True or False (None: off) and nothing else, so that
+    "off" or 0.5 is not taken for on."""
+    if value is None or isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise InputError(f"{name} = {value!r}: give True or False")
+
+
+def _whole(name, value, least):
+    """A whole-number argument >= least (an int, not a bool, string or float)."""
+    if isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)) and value >= least:
+        return int(value)
+    raise InputError(f"{name} = {value!r} is not a whole number in [{least}, inf)")
 
 
 def _check_choice(name, value, allowed):
@@ -154,6 +171,8 @@ class PairSetup:
         wall = r2 == math.inf
         _check_choice("break_at", break_at, BREAK_MODES)
         _check_choice("damping_mass", damping_mass, DAMPING_MASS)
+        damping, sliding, rolling, twisting = (_switch(k, x) for k, x in (
+            ("damping", damping), ("sliding", sliding), ("rolling", rolling), ("twisting", twisting)))
         for name, m in (("material", material), ("material2", material2), ("wall_material", wall_material)):
             if m is not None and not isinstance(m, Material):
                 raise InputError(f"{name} = {m!r} must be an agglo.Material (or None for the default)")
@@ -242,6 +261,8 @@ def collide(r1=2.5e-6, r2=2.5e-6, v=0.1, theta=0.0, b=None, material=None, mater
     :class:`CollisionResult`.
     """
     _check_choice("kernel", kernel, KERNELS)
+    max_steps = _whole("max_steps", max_steps, 1)
+    history_points = _whole("history_points", history_points, 1)
     s = setup or PairSetup.make(r1, r2, material, material2, wall_material, break_at, damping_mass,
                                 damping, sliding, rolling, twisting)
     v = check_speed("v", v)

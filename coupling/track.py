@@ -329,7 +329,8 @@ def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gra
     t_end = check_range("--time-end", t_end, 0.0, None, unit="s")
     viscosity = check_range("--viscosity", viscosity, 0.0, None, unit="Pa s")
     mean_free_path = check_range("--mean-free-path", mean_free_path, 0.0, None, lo_open=False, unit="m")
-    gravity = np.asarray(gravity, float)
+    g = np.asarray(gravity) if not isinstance(gravity, (str, bytes)) else np.asarray(None)
+    gravity = g.astype(float) if g.dtype.kind in "iuf" else np.full(1, np.nan)
     if gravity.shape != (3,) or not np.isfinite(gravity).all() or np.abs(gravity).max() > MAX_GRAVITY:
         raise InputError(f"--gravity {gravity.tolist()}: give three finite numbers of at most {MAX_GRAVITY:g} m/s^2 "
                          "in size")
@@ -337,7 +338,12 @@ def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gra
     if (cell < 0).any():
         i = int(np.nonzero(cell < 0)[0][0])
         raise InputError(f"particle {i} at {x[i].tolist()} m lies outside the mesh of {case}")
-    material = material or Material()
+    material = Material() if material is None else material
+    if not isinstance(material, Material):
+        raise InputError(f"material = {material!r}: give an agglo.Material")
+    if not (isinstance(max_crossings, (int, np.integer)) and not isinstance(max_crossings, bool) and max_crossings >= 1):
+        raise InputError(f"max_crossings = {max_crossings!r} is not a whole number in [1, inf) (the cell faces "
+                         "a particle may cross in one time step)")
     from agglo.fluid import cunningham
     tau = np.array([material.rho * di * di * cunningham(0.5 * di, mean_free_path) / (18.0 * viscosity) for di in d])
     if dt is None:                  # a quarter of the smallest cell per step at the fastest gas/particle speed
@@ -349,6 +355,8 @@ def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gra
                          "give a shorter --time-end or a longer --dt")
     names = [p[0] for p in mesh.patches]
     wm = wall_materials or {}
+    if not (isinstance(wm, dict) and all(isinstance(m, Material) for m in wm.values())):
+        raise InputError(f"wall_materials = {wall_materials!r}: give a dict of patch name -> agglo.Material")
     unknown = set(wm) - set(names)
     if unknown:
         raise InputError(f"wall material for unknown patch(es) {sorted(unknown)}; patches: {names}")

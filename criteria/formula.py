@@ -113,16 +113,12 @@ def parse_r2(text):
 
 def body2(r2):
     """(kind, radii) of an r2 argument: KIND sphere/wall/fibre and the radius array (inf for a wall)."""
-    if isinstance(r2, Fibre):
-        return FIBRE, np.asarray(r2.radius, dtype=np.float64)
     if isinstance(r2, str):
         r2 = parse_r2(r2)
-        if isinstance(r2, Fibre):
-            return FIBRE, np.asarray(r2.radius, dtype=np.float64)
-    try:
-        a = np.asarray(r2, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(f"r2 = {r2!r}: give radii in m, 'wall', a criteria.Fibre or 'fibre:RC'") from None
+    if isinstance(r2, Fibre):
+        return FIBRE, real_array(r2.radius, f"Fibre({r2.radius!r}): give the fibre radius in m (a number or an "
+                                            "array, one per impact)")
+    a = real_array(r2, f"r2 = {r2!r}: give radii in m, 'wall', a criteria.Fibre or 'fibre:RC'")
     if a.size and np.all(a == np.inf):
         return WALL, a
     if np.any(a == np.inf):
@@ -142,12 +138,25 @@ def coefficients():
     return np.array([d["coef"][k] for k in COEF_NAMES], dtype=np.float64), d
 
 
-def material_array(m):
-    """The 7-array (agglo.materials.MATERIAL_FIELDS) of an agglo.Material (None: the reference material)."""
+def coefficient_array(coef):
+    """``coef`` (None: the shipped fit) as the kernel's coefficient array: len(COEF_NAMES) finite numbers in
+    the order of COEF_NAMES; else InputError."""
+    if coef is None:
+        return coefficients()[0]
+    c = real_array(coef, f"coef = {coef!r}: give {len(COEF_NAMES)} numbers in the order of criteria.formula.COEF_NAMES")
+    if c.shape != (len(COEF_NAMES),) or not np.isfinite(c).all():
+        raise InputError(f"coef: {c.size} values, need {len(COEF_NAMES)} finite numbers in the order of "
+                         "criteria.formula.COEF_NAMES")
+    return c
+
+
+def material_array(m, name="material"):
+    """The 7-array (agglo.materials.MATERIAL_FIELDS) of an agglo.Material (None: the reference material);
+    ``name``: the argument, for the refusal."""
     from agglo.materials import MATERIAL_FIELDS, Material
     m = Material() if m is None else m
     if not isinstance(m, Material):
-        raise InputError(f"material = {m!r}: give an agglo.Material")
+        raise InputError(f"{name} = {m!r}: give an agglo.Material")
     return np.array([getattr(m, k) for k in MATERIAL_FIELDS], dtype=np.float64)
 
 
@@ -155,9 +164,9 @@ def groups_of(material=None, material2=None, kind2=SPHERE, coef=None):
     """criteria.kernel.material_groups of two materials (with the shipped coefficients unless ``coef``);
     refuses an e0 whose alpha is outside the Phi table."""
     m1 = material_array(material)
-    m2 = material_array(material2 if material2 is not None else material)
+    m2 = material_array(material2, "material2") if material2 is not None else m1
     a, p, e = phi_table("overlap")
-    c = coefficients()[0] if coef is None else np.asarray(coef, dtype=np.float64)
+    c = coefficient_array(coef)
     g = material_groups(m1, m2, kind2, a, p, e, c)
     if not a[0] <= g[G_ALPHA] <= a[-1]:
         raise InputError(f"effective e0 gives alpha = {g[G_ALPHA]:.4g}, outside the Phi table "
@@ -251,13 +260,14 @@ def sticks(vn, vt, r1, r2=np.inf, material=None, material2=None, check=True):
 def pair_groups(r1, r2=np.inf, material=None, material2=None, coef=None):
     """dict(v_cn0, v_tmax, e_dry, mu) of one impact geometry (r2 as in :func:`outcome`)."""
     kind2, r2a = body2(r2)
-    try:
-        r1 = float(r1)
-    except (TypeError, ValueError):
-        raise InputError(f"r1 = {r1!r} must be a number (m)") from None
-    one = [np.ones(1), np.zeros(1), np.array([r1]), np.ravel(r2a)[:1].astype(float)]
+    r1a = real_array(r1, f"r1 = {r1!r} must be a number (m)")
+    if r1a.size != 1 or r2a.size != 1:
+        raise InputError(f"r1 = {r1!r}, r2 = {r2!r}: one geometry at a time (one radius each; criteria.outcome "
+                         "takes arrays)")
+    r1 = float(r1a.ravel()[0])
+    one = [np.ones(1), np.zeros(1), np.array([r1]), r2a.ravel()]
     _raise_bad(check_one(*(x[0] for x in one), kind2, new_ranges()), 0, one)
-    c = coefficients()[0] if coef is None else np.asarray(coef, dtype=np.float64)
+    c = coefficient_array(coef)
     g = groups_of(material, material2, kind2, c)
     R, meff, L = geometry(r1, float(r2a), kind2, g[G_RHO1], g[G_RHO2])
     v0, vtm = speeds(R, meff, L, g, c)
@@ -266,10 +276,14 @@ def pair_groups(r1, r2=np.inf, material=None, material2=None, coef=None):
 
 def vcn(theta_deg, r1, r2=np.inf, material=None, material2=None, coef=None):
     """Critical normal velocity V_CN at impact angle theta (deg): the ray vt = vn tan(theta) meets s = 1
-    (criteria.kernel.vcn_of)."""
-    c = coefficients()[0] if coef is None else np.asarray(coef, dtype=np.float64)
+    (criteria.kernel.vcn_of); theta in [0, 90] deg, one geometry (r1, r2) a call."""
+    c = coefficient_array(coef)
     g = pair_groups(r1, r2, material, material2, c)
-    th = np.radians(np.asarray(theta_deg, dtype=float))
+    theta = real_array(theta_deg, f"theta_deg = {theta_deg!r}: give impact angles in degrees, numbers in [0, 90]")
+    if not ((theta >= 0.0) & (theta <= 90.0)).all():
+        bad = float(theta[~((theta >= 0.0) & (theta <= 90.0))].ravel()[0])
+        raise InputError(f"theta_deg = {bad!r} deg is outside [0, 90] (0: head-on, 90: grazing)")
+    th = np.radians(theta)
     out = np.array([vcn_of(t, g["v_cn0"], g["v_tmax"], c) for t in th.ravel()]).reshape(th.shape)
     return out if out.ndim else float(out)
 
