@@ -61,7 +61,7 @@ class System:
         from .kernels import generate
         if region_walls not in REGION_WALL_MODES:
             raise ValueError(f"region_walls {region_walls!r} is not one of {', '.join(REGION_WALL_MODES)}")
-        lo, hi = box_lo, box_hi = check_box(box_lo, box_hi, periodic)
+        lo, hi = check_box(box_lo, box_hi, periodic)
         if not (isinstance(capacity, (int, np.integer)) and not isinstance(capacity, bool) and capacity >= 0):
             raise ValueError(f"System: capacity {capacity!r} is not a whole number >= 0")
         if not (isinstance(dt, (int, float, np.number)) and math.isfinite(dt) and dt > 0):
