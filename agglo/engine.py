@@ -24,6 +24,7 @@ import numpy as np
 from .contact import layout as L
 from .contact.jkr import bond_reach
 from .contact.wrench import NW as NMECH, W_ND, W_NEL, W_QD, W_QS, W_RD, W_RS, W_TD, W_TF, W_TS
+from .errors import check_range, check_whole, real_array
 from .fluid import FLOWS
 from .jit import load_numba
 from .materials import M_E, M_GAMMA, M_NU, material_table
@@ -62,10 +63,8 @@ class System:
         if region_walls not in REGION_WALL_MODES:
             raise ValueError(f"region_walls {region_walls!r} is not one of {', '.join(REGION_WALL_MODES)}")
         lo, hi = check_box(box_lo, box_hi, periodic)
-        if not (isinstance(capacity, (int, np.integer)) and not isinstance(capacity, bool) and capacity >= 0):
-            raise ValueError(f"System: capacity {capacity!r} is not a whole number >= 0")
-        if not (isinstance(dt, (int, float, np.number)) and math.isfinite(dt) and dt > 0):
-            raise ValueError(f"System: dt {dt!r} s is not a finite time step > 0")
+        check_whole("System: capacity", capacity)
+        dt = check_range("System: dt", dt, 0.0, None, unit="s")
         if not len(materials):
             raise ValueError("System: no materials (give at least one agglo.Material)")
         self.N = int(capacity)
@@ -261,10 +260,9 @@ class System:
         SERIAL_BELOW live particles the kernels run on one thread: there the cost of starting and joining
         the threads twice a step exceeds the work (COAG2K: 0.0148 us per particle-step on one thread,
         0.0182 on two). The result does not depend on the thread count."""
-        if not (isinstance(nsteps, (int, np.integer)) and not isinstance(nsteps, bool) and nsteps >= 0):
-            raise ValueError(f"System.run: nsteps {nsteps!r} is not a whole number >= 0")
+        nsteps = check_whole("System.run: nsteps", nsteps)
         if not self.alive.any():                # nothing to move: the clock runs on
-            self.step += int(nsteps)
+            self.step += nsteps
             self.time = self.step * self.dt
             return
         if self.ke0 is None:
@@ -381,13 +379,7 @@ def check_particles(x, v, r, rho, mat, w, nmat, lo, hi):
     from .materials import FIXED_BODY_RHO, RANGES
 
     def floats(a, name, shape, one_for_all=False):
-        try:
-            a = np.asarray(a)
-        except ValueError:                  # ragged
-            a = np.asarray(None)
-        if a.dtype.kind not in "iuf":
-            raise ValueError(f"System.add: {name} is not numbers (in SI units)")
-        a = a.astype(float)
+        a = real_array(a, f"System.add: {name} is not numbers (in SI units)")
         if one_for_all and a.ndim == 0:
             a = np.broadcast_to(a, shape)
         if a.shape != shape:

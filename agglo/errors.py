@@ -32,6 +32,28 @@ def check_finite(name, value, allowed=""):
     return v
 
 
+def check_whole(name, value, least=0):
+    """``value`` as an int if it is a whole number >= ``least`` (an int or numpy integer: not a bool, float or
+    string, so that 10.5, inf and "100" are refused); else InputError naming the range."""
+    if isinstance(value, bool) or type(value).__name__ == "bool_" or not hasattr(value, "__index__") \
+            or isinstance(value, str) or value < least:
+        raise InputError(f"{name} = {value!r} is not a whole number in [{least}, inf)")
+    return int(value)
+
+
+def real_array(x, refusal):
+    """``x`` (a number, list or array) as a float64 array; InputError(``refusal``) for what is no real number:
+    strings, booleans, complex numbers, objects, ragged lists (numpy would take the first three as numbers)."""
+    import numpy as np
+    try:
+        a = np.asarray(x)
+    except (TypeError, ValueError):                    # ragged lists
+        a = np.asarray(None)
+    if a.dtype.kind not in "fiu":
+        raise InputError(refusal)
+    return a.astype(np.float64)
+
+
 def check_range(name, value, lo=None, hi=None, lo_open=True, hi_open=True, unit="", why=""):
     """Finite ``value`` inside (lo, hi) (open or closed ends); one-line message otherwise, naming the range
     and ending with ``why`` (the reason for the range) when given."""

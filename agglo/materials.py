@@ -193,15 +193,20 @@ def material_table(materials):
     return np.array([[getattr(m, k) for k in MATERIAL_FIELDS] for m in materials], dtype=np.float64).reshape(-1, NM)
 
 
+def check_material(name, m):
+    """``m`` if it is an :class:`Material`; else InputError naming the argument ``name``."""
+    if not isinstance(m, Material):
+        raise InputError(f"{name} = {m!r}: give an agglo.Material")
+    return m
+
+
 def pair_properties(r1, m1: Material, r2, m2: Material) -> PairProperties:
     """Effective pair properties; ``r2 = math.inf`` (or None) means a flat wall of material ``m2``."""
     r1 = check_radius("r1", r1)
     wall = r2 is None or r2 == math.inf
     if not wall:
         r2 = check_radius("r2", r2)
-    for name, m in (("m1", m1), ("m2", m2)):
-        if not isinstance(m, Material):
-            raise InputError(f"{name} = {m!r}: give an agglo.Material")
+    check_material("m1", m1), check_material("m2", m2)
     v1 = [getattr(m1, k) for k in MATERIAL_FIELDS]
     v2 = [getattr(m2, k) for k in MATERIAL_FIELDS]
     R, meff, E_eff, G_eff, gam, e0, mu, xi = effective_pair(r1, *v1, math.inf if wall else r2, *v2)

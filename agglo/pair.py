@@ -36,7 +36,7 @@ from .contact import BREAK_MODES, DAMPING_MASS, DEFAULT_SELECTION, contact_param
 from .contact import layout as L
 from .contact.damping import dry_restitution
 from .contact.jkr import landmarks
-from .errors import InputError, check_finite, check_range
+from .errors import InputError, check_finite, check_range, check_whole
 from .jit import numba_loaded
 from .materials import RANGES, Material, check_radius, check_speed, magnitudes, pair_properties
 from .contact.jkr import delta_of_a
@@ -114,13 +114,6 @@ def _switch(name, value):
     if value is None or isinstance(value, (bool, np.bool_)):
         return bool(value)
     raise InputError(f"{name} = {value!r}: give True or False")
-
-
-def _whole(name, value, least):
-    """A whole-number argument >= least (an int, not a bool, string or float)."""
-    if isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)) and value >= least:
-        return int(value)
-    raise InputError(f"{name} = {value!r} is not a whole number in [{least}, inf)")
 
 
 def _check_choice(name, value, allowed):
@@ -261,8 +254,8 @@ def collide(r1=2.5e-6, r2=2.5e-6, v=0.1, theta=0.0, b=None, material=None, mater
     :class:`CollisionResult`.
     """
     _check_choice("kernel", kernel, KERNELS)
-    max_steps = _whole("max_steps", max_steps, 1)
-    history_points = _whole("history_points", history_points, 1)
+    max_steps = check_whole("max_steps", max_steps, 1)
+    history_points = check_whole("history_points", history_points, 1)
     s = setup or PairSetup.make(r1, r2, material, material2, wall_material, break_at, damping_mass,
                                 damping, sliding, rolling, twisting)
     v = check_speed("v", v)

@@ -284,7 +284,7 @@ def particle_arrays(x, v, d):
     twice agglo's radius range, speeds above the contact model's 1000 m/s."""
     from agglo.materials import RANGES
     from agglo.scene import SPEED_MAX, magnitudes
-    from criteria.formula import real_array
+    from agglo.errors import real_array
     out = []
     for name, a, shape in (("x", x, "(n, 3)"), ("v", v, "(n, 3)"), ("d", d, "(n,) or one number")):
         a = real_array(a, f"particles: {name} must be (real) numbers of shape {shape}")
@@ -319,6 +319,8 @@ def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gra
     are fibres of radius RC (the criterion's fibre form, criteria.Fibre). Returns a dict of per-particle results and
     per-patch counts, with the wall time and dt."""
     from agglo import Material
+    from agglo.errors import check_whole, real_array
+    from agglo.materials import check_material
     from criteria.formula import check_fibre_radius, coefficients, groups_of
     wall0 = perf_counter()
     mesh = Mesh(case)
@@ -329,8 +331,7 @@ def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gra
     t_end = check_range("--time-end", t_end, 0.0, None, unit="s")
     viscosity = check_range("--viscosity", viscosity, 0.0, None, unit="Pa s")
     mean_free_path = check_range("--mean-free-path", mean_free_path, 0.0, None, lo_open=False, unit="m")
-    g = np.asarray(gravity) if not isinstance(gravity, (str, bytes)) else np.asarray(None)
-    gravity = g.astype(float) if g.dtype.kind in "iuf" else np.full(1, np.nan)
+    gravity = real_array(gravity, f"--gravity {gravity!r}: give three finite numbers in m/s^2")
     if gravity.shape != (3,) or not np.isfinite(gravity).all() or np.abs(gravity).max() > MAX_GRAVITY:
         raise InputError(f"--gravity {gravity.tolist()}: give three finite numbers of at most {MAX_GRAVITY:g} m/s^2 "
                          "in size")
@@ -338,12 +339,8 @@ def track(case, x, v, d, t_end, dt=None, material=None, wall_materials=None, gra
     if (cell < 0).any():
         i = int(np.nonzero(cell < 0)[0][0])
         raise InputError(f"particle {i} at {x[i].tolist()} m lies outside the mesh of {case}")
-    material = Material() if material is None else material
-    if not isinstance(material, Material):
-        raise InputError(f"material = {material!r}: give an agglo.Material")
-    if not (isinstance(max_crossings, (int, np.integer)) and not isinstance(max_crossings, bool) and max_crossings >= 1):
-        raise InputError(f"max_crossings = {max_crossings!r} is not a whole number in [1, inf) (the cell faces "
-                         "a particle may cross in one time step)")
+    material = check_material("material", Material() if material is None else material)
+    max_crossings = check_whole("max_crossings", max_crossings, 1)   # cell faces a particle may cross in a step
     from agglo.fluid import cunningham
     tau = np.array([material.rho * di * di * cunningham(0.5 * di, mean_free_path) / (18.0 * viscosity) for di in d])
     if dt is None:                  # a quarter of the smallest cell per step at the fastest gas/particle speed

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agglo.errors import InputError, allowed_range
+from agglo.errors import InputError, allowed_range, real_array
 from agglo.jit import compiled
 
 from .analytic import DATA, phi_table
@@ -47,18 +47,6 @@ class CriterionDomainWarning(UserWarning):
 class Fibre:
     """A fibre (fixed cylinder) of radius ``radius`` (m; a number or an array, one per impact) as body 2."""
     radius: object
-
-
-def real_array(x, refusal):
-    """``x`` (a number, list or array) as a float64 array; InputError(``refusal``) for what is no real number:
-    strings, booleans, complex numbers, objects, ragged lists (numpy would take the first three as numbers)."""
-    try:
-        a = np.asarray(x)
-    except (TypeError, ValueError):                    # ragged lists
-        a = np.asarray(None)
-    if a.dtype.kind not in "fiu":
-        raise InputError(refusal)
-    return a.astype(np.float64)
 
 
 def parse_fibre_radii(items):
@@ -153,10 +141,8 @@ def coefficient_array(coef):
 def material_array(m, name="material"):
     """The 7-array (agglo.materials.MATERIAL_FIELDS) of an agglo.Material (None: the reference material);
     ``name``: the argument, for the refusal."""
-    from agglo.materials import MATERIAL_FIELDS, Material
-    m = Material() if m is None else m
-    if not isinstance(m, Material):
-        raise InputError(f"{name} = {m!r}: give an agglo.Material")
+    from agglo.materials import MATERIAL_FIELDS, Material, check_material
+    m = check_material(name, Material() if m is None else m)
     return np.array([getattr(m, k) for k in MATERIAL_FIELDS], dtype=np.float64)
 
 

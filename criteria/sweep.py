@@ -38,8 +38,8 @@ DOMAIN = dict(theta=(0.0, 89.0), radius=(0.1e-6, 50e-6), ratio=(0.01, 1.0), E=(5
               gamma=(0.005, 0.05), e0=(0.3, 0.95), mu=(0.0, 0.6), xi_crit=(1e-9, 1e-8))
 FAMILIES = dict(pair=0.4, wall=0.2, fibre=0.2, unlike=0.2)
 MU_ZERO_FRACTION = 0.1
-# the most points one sweep draws: :func:`sample` holds them all (about 620 bytes and 160 us each), and each
-# is a DEM bisection; a larger study is several sweeps (seeds) into several results files
+# the most points one sweep draws: :func:`sample` holds them all in memory (a dict each) before the first runs,
+# and each is a DEM bisection; a larger study is several sweeps (seeds) into several results files
 MAX_POINTS = 1_000_000
 A0_OVER_R_MAX = 0.12      # validity of the fitted formula: JKR contact radius small against R
 FIBRE_RHO = FIXED_BODY_RHO     # a fibre run by the pair engine: a sphere of radius RC too heavy to move

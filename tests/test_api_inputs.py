@@ -54,10 +54,10 @@ def test_system_add_refuses_each_bad_value(kw, needle):
     (dict(box_lo=[math.nan] * 3), "needs finite corners with lo < hi"),    # a segmentation fault in add
     (dict(box_lo=[1e-5] * 3, box_hi=[0.0] * 3), "needs finite corners with lo < hi"),
     (dict(box_lo=[0.0] * 2), "three values each"),
-    (dict(dt=-1e-11), r"dt -1e-11 s is not a finite time step > 0"),
-    (dict(dt=math.nan), "is not a finite time step"),
+    (dict(dt=-1e-11), r"dt = -1e-11 is outside the allowed range \(0, inf\) s"),
+    (dict(dt=math.nan), "dt = nan must be a finite number"),
     (dict(materials=[]), "no materials"),
-    (dict(capacity=2.5), "capacity 2.5 is not a whole number"),
+    (dict(capacity=2.5), r"capacity = 2.5 is not a whole number in \[0, inf\)"),
 ])
 def test_system_refuses_a_bad_box_step_or_material_list(kw, needle):
     with pytest.raises(ValueError, match=needle):
@@ -69,7 +69,7 @@ def test_system_run_and_remove_refuse_bad_counts_and_an_empty_system_keeps_time(
     s.run(100)                                  # no particles: the clock runs on (it was a numba TypingError)
     assert s.step == 100 and s.time == 100 * s.dt
     for bad in (10.5, -5, math.nan, True, "3"):
-        with pytest.raises(ValueError, match="nsteps .* is not a whole number >= 0"):
+        with pytest.raises(ValueError, match=r"nsteps = .* is not a whole number in \[0, inf\)"):
             s.run(bad)
     s.add(X2, [[0.0, 0, 0], [0, 0, 0]], [1e-6, 1e-6], 2500.0)
     for bad in (5, -1, [0, 7], 0.5):

@@ -316,7 +316,7 @@ def test_parallel_kernels_bind_alone_each_1d_array_they_store():
     """numba 0.68.1 also lost 1-D stores inside a prange to a local taken in a tuple assignment of four or
     more container fields (``a, b, c, n = C.a, C.b, C.c, C.n``, then ``n[i] = ...`` in the prange: every
     store lost, with four, five or all the fields; with two or three, or with ``n = C.n`` alone, they landed;
-    2-D stores ``x[i, k]`` landed either way). So a 1-D array that a parallel kernel writes is bound alone
+    2-D stores ``x[i, k]`` landed either way; ``python benchmarks/numba_lost_stores.py`` shows it). So a 1-D array that a parallel kernel writes is bound alone
     (or is an argument): checked in the sources, the check shown to find a planted store, and the form the
     kernels use shown to land."""
     import importlib.resources
