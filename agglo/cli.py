@@ -116,7 +116,7 @@ def cmd_collide(a):
     print(f"  {'kinetic (final)':22s} {E['kinetic_final']:.6e} J  {E['kinetic_final'] / E['initial']:8.4f}")
     print(f"  {'elastic (final)':22s} {E['elastic_final']:.6e} J  {E['elastic_final'] / E['initial']:8.4f}")
     print(f"  {'stiffness work':22s} {E['stiffness_work']:.6e} J")
-    print(f"  closure error {E['closure_error']:.2e} of initial (integration error); "
+    print(f"  closure error {E['closure_error']:.2e} of the largest term, {E['scale_J']:.3e} J (integration error); "
           f"work balance {E['work_balance_error']:.1e}")
     if a.history:
         print(f"history      {a.history}")

@@ -12,7 +12,10 @@ the half kicks (:mod:`agglo.contact.wrench`). Damping dissipation is minus that 
 comes from the laws; the JKR energy U(delta_break) left at the break is the adhesion hysteresis; spring
 energy left in the tangential/rolling/twisting springs at the break is counted in that mechanism. The
 closure error ``KE + U + sum(D) - S - KE0`` (S = stiffness-change work) is then the integration error of the
-conservative parts alone, a real check.
+conservative parts alone, a real check. It is reported relative to the budget's largest term, ``scale_J`` =
+max(KE0, |KE|, |U|, |S|, each |D|): KE0 for most impacts, the pulled-in kinetic or JKR energy when adhesion
+outweighs a very slow impact (a 1 nm pair at 1e-6 m/s gains 3e5 times its KE0), where a ratio to KE0 would
+call round-off of the larger terms an error of several KE0.
 
 Outcome (precise, valid at grazing angles too):
 
@@ -344,10 +347,12 @@ def collide(r1=2.5e-6, r2=2.5e-6, v=0.1, theta=0.0, b=None, material=None, mater
     diss = dict(normal_damping=tally[T_ND], tangential_damping=tally[T_TD], sliding=tally[T_SLIDE],
                 rolling=tally[T_ROLL], twisting=tally[T_TWIST], adhesion_hysteresis=tally[T_HYST])
     closure = out[O_KE] + out[O_U] + sum(diss.values()) - tally[T_STIFF] - ke0
+    # relative to the budget's largest term: KE0, unless adhesion (a slow impact pulled in) gives more
+    scale = max(ke0, abs(out[O_KE]), abs(out[O_U]), abs(tally[T_STIFF]), *(abs(d) for d in diss.values()))
     energy = dict(initial=ke0, kinetic_final=out[O_KE], elastic_final=out[O_U],
                   dissipated={k: float(x) for k, x in diss.items()}, stiffness_work=float(tally[T_STIFF]),
-                  closure_error=float(closure / ke0), closure_error_J=float(closure),
-                  work_balance_error=float((out[O_KE] - ke0 - out[O_WSUM]) / ke0))
+                  closure_error=float(closure / scale), closure_error_J=float(closure),
+                  work_balance_error=float((out[O_KE] - ke0 - out[O_WSUM]) / scale), scale_J=float(scale))
     hist = None
     if history:
         k = int(out[O_NREC])

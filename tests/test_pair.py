@@ -177,6 +177,23 @@ def test_extreme_cases_run_or_refuse_never_nan():
         assert abs(r.energy["closure_error"]) < 1e-3, c
 
 
+def test_closure_is_relative_to_the_budgets_largest_term():
+    """A 1 nm pair at 1 um/s is pulled in by adhesion: after its one step the kinetic and JKR energies are some
+    3e5 times KE0, and round-off of those terms is several KE0 (the closure was reported as 3.2 "of initial").
+    The closure is relative to the largest term of the budget (taken here from the returned terms), which is
+    KE0 for an ordinary rebound."""
+    for c, pulled_in in ((dict(r1=1e-9, r2=1e-9, v=1e-6), True), (dict(v=1.0), False)):
+        E = agglo.collide(**c).energy
+        terms = [E["initial"], E["kinetic_final"], E["elastic_final"], E["stiffness_work"],
+                 *E["dissipated"].values()]
+        largest = max(abs(t) for t in terms)
+        assert (E["kinetic_final"] > 1e3 * E["initial"]) == pulled_in, E
+        assert E["scale_J"] == largest and (largest == E["initial"]) != pulled_in, E
+        closure = sum(terms[1:3]) - terms[3] + sum(terms[4:]) - terms[0]
+        assert E["closure_error"] == pytest.approx(closure / largest, rel=1e-9, abs=1e-15)
+        assert abs(E["closure_error"]) < 1e-3, E
+
+
 @pytest.mark.parametrize("r1,r2,v,theta", [(1e-2, 2.5e-6, 1e-6, 0.0), (1e-2, 2.5e-6, 1e-6, 60.0),
                                            (1e-4, 2.5e-6, 1e-6, 0.0), (1e-2, 1e-2, 1e-6, 0.0),
                                            (1e-2, "wall", 1e-6, 0.0)])
