@@ -31,11 +31,15 @@ def umask():
 
 
 def target_mode(path):
-    """The permission bits a write to ``path`` should leave: the existing file's, else ``0o666 & ~umask``."""
+    """The permission bits a write to ``path`` should leave: the existing file's, else ``0o666 & ~umask``. A
+    link is replaced by the file, not written through, so the file it names lends it no mode."""
     try:
-        return stat.S_IMODE(os.stat(path).st_mode)
+        st = os.lstat(path)
     except FileNotFoundError:
+        st = None
+    if st is None or stat.S_ISLNK(st.st_mode):
         return 0o666 & ~umask()
+    return stat.S_IMODE(st.st_mode)
 
 
 def make_folders(path):
@@ -86,6 +90,17 @@ def write_text(path, text):
     with atomic_path(path) as tmp:
         with open(tmp, "w", encoding="utf-8") as f:
             f.write(text)
+
+
+def write_texts(files):
+    """Write the files {path: text} all or none: each is staged beside its target first, and only when every
+    one is staged are they renamed into place (a folder that cannot be written, a full disk: every target is
+    left as it was)."""
+    from contextlib import ExitStack
+    with ExitStack() as stack:
+        for path, text in files.items():
+            with open(stack.enter_context(atomic_path(path)), "w", encoding="utf-8") as f:
+                f.write(text)
 
 
 def json_text(obj, indent=2, other=None):
@@ -167,6 +182,8 @@ def check_new_file(path, flag):
     if os.path.lexists(path):
         what = "a link (to nothing) of that name exists" if not os.path.exists(path) else "the file exists"
         raise InputError(f"{flag} {path}: {what}; give a new path (agglo never overwrites a file it did not create)")
+    if len(os.fsencode(os.path.basename(path))) > 255:
+        raise InputError(f"{flag} {path[:40]}...: the file name is longer than 255 bytes, the most a file system takes")
 
 
 def writer_of(path):

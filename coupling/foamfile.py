@@ -9,9 +9,12 @@ Forms used (all accepted by OpenFOAM v1912 and by pyvista's OpenFOAM reader):
 """
 from __future__ import annotations
 
+import os
 import re
 
 import numpy as np
+
+from agglo.errors import InputError
 
 BANNER = ("/*--------------------------------*- C++ -*----------------------------------*\\\n"
           "  written by agglo (coupling.foamfile)\n"
@@ -79,6 +82,17 @@ def value_text(v):
 _COMMENT = re.compile(r"//[^\n]*|/\*.*?\*/", re.S)
 
 
+def blank_comments(text):
+    """``text`` with each comment's characters (newlines kept) turned into spaces: the offsets are those of
+    ``text``, so an entry found in the result is where it is in ``text`` and is never one in a comment."""
+    return _COMMENT.sub(lambda m: re.sub(r"[^\n]", " ", m.group(0)), text)
+
+
+def depth_at(code, pos):
+    """How many ``{ }`` blocks of ``code`` (comments blanked) enclose offset ``pos``: 0 is the top level."""
+    return code.count("{", 0, pos) - code.count("}", 0, pos)
+
+
 def strip(text):
     """Remove comments and the FoamFile header block."""
     text = _COMMENT.sub("", text)
@@ -117,3 +131,78 @@ def write_case_file(path, cls, location, obj, body):
 def time_name(t):
     """An OpenFOAM time-directory name (timeFormat general, 9 significant digits)."""
     return "0" if t == 0 else f"{t:.9g}"
+
+
+# ---------------------------------------------------------------------- a polyMesh, checked
+MESH_FILES = ("points", "faces", "owner", "neighbour", "boundary")
+
+
+def read_boundary(path):
+    """[(name, type, nFaces, startFace)] of a polyMesh boundary file; a patch without a whole nFaces or
+    startFace is refused."""
+    with open(path) as fh:
+        body = strip(fh.read())
+    out = []
+    for m in re.finditer(r"(\w+)\s*\{([^}]*)\}", body):
+        d = {k: v.strip() for k, v in re.findall(r"(\w+)\s+([^;]+);", m.group(2))}
+        try:
+            nfaces, start = int(d["nFaces"]), int(d["startFace"])
+        except (KeyError, ValueError):
+            raise InputError(f"{path}: patch {m.group(1)} needs whole nFaces and startFace entries "
+                             f"(got nFaces {d.get('nFaces')!r}, startFace {d.get('startFace')!r})") from None
+        out.append((m.group(1), d.get("type", "patch"), nfaces, start))
+    return out
+
+
+def read_poly_mesh(case):
+    """(points (P, 3), faces [index arrays], owner (F,), neighbour (I,), patches) of ``case``'s
+    constant/polyMesh, checked for what OpenFOAM's own mesh check takes for granted: finite points, faces
+    of at least three points that exist, an owner per face, neighbours for the internal faces only, cells
+    numbered from 0 with at least one, and patches that cover the boundary faces in order (startFace of
+    each = the end of the one before, the first at the end of the internal faces, the last at the last
+    face). Any other mesh is refused in one line naming the file (a short owner list, a patch's nFaces
+    off by some faces, or a face index past the points was read on silently or ended in a traceback)."""
+    pm = os.path.join(case, "constant", "polyMesh")
+    for f in MESH_FILES:
+        path = os.path.join(pm, f)
+        if not os.path.isfile(path):
+            if os.path.isfile(path + ".gz"):
+                raise InputError(f"{case}: constant/polyMesh/{f}.gz is compressed; write the mesh uncompressed "
+                                 "(writeCompression off in system/controlDict, then foamFormatConvert)")
+            raise InputError(f"{case}: no mesh (constant/polyMesh/{f} is missing; run blockMesh first)")
+    try:
+        pts = np.array([[float(t) for t in r.strip("()").split()] for r in read_list(os.path.join(pm, "points"))])
+        faces = [np.array(r[r.index("(") + 1:r.rindex(")")].split(), np.int64)
+                 for r in read_list(os.path.join(pm, "faces"))]
+        owner = np.array(read_list(os.path.join(pm, "owner")), np.int64)
+        nbr = np.array(read_list(os.path.join(pm, "neighbour")), np.int64)
+    except ValueError as e:
+        raise InputError(f"{pm}: cannot read the mesh ({e}); write it in ASCII (foamFormatConvert)") from None
+    if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) == 0 or not np.isfinite(pts).all():
+        raise InputError(f"{pm}/points: give three finite coordinates per point (got "
+                         f"{'no points' if pts.size == 0 else 'another shape or NaN/inf'})")
+    nf = len(faces)
+    for k, f in enumerate(faces):
+        if len(f) < 3 or f.min() < 0 or f.max() >= len(pts):
+            raise InputError(f"{pm}/faces: face {k} {f.tolist()} needs at least 3 points numbered 0 .. "
+                             f"{len(pts) - 1}")
+    if len(owner) != nf:
+        raise InputError(f"{pm}/owner: {len(owner)} entries for {nf} faces (one owner cell per face)")
+    if len(nbr) > nf:
+        raise InputError(f"{pm}/neighbour: {len(nbr)} entries for {nf} faces (one per internal face)")
+    if nf == 0 or len(owner) == 0:
+        raise InputError(f"{pm}: the mesh has no cells")
+    ncells = int(owner.max()) + 1
+    if owner.min() < 0 or (len(nbr) and (nbr.min() < 0 or nbr.max() >= ncells)):
+        raise InputError(f"{pm}: owner and neighbour cells must be numbered 0 .. {ncells - 1}")
+    patches = read_boundary(os.path.join(pm, "boundary"))
+    end = len(nbr)
+    for name, typ, n, start in patches:
+        if n < 0 or start != end:
+            raise InputError(f"{pm}/boundary: patch {name} has startFace {start} and nFaces {n}; the patches must "
+                             f"cover the boundary faces {len(nbr)} .. {nf - 1} in order (expected startFace {end})")
+        end = start + n
+    if end != nf:
+        raise InputError(f"{pm}/boundary: the patches end at face {end}, the mesh has {nf} faces ({len(nbr)} "
+                         "internal): nFaces and startFace do not match faces and neighbour")
+    return pts, faces, owner, nbr, patches

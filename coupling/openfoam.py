@@ -31,7 +31,8 @@ import numpy as np
 from agglo.errors import InputError
 from agglo.io import LOCK_NAME, SHARED_LOCK_NAME, folder_lock, umask, write_text
 
-from .foamfile import BANNER, CLASS, dict_text, field_text, positions_text, time_name, write_case_file
+from .foamfile import (BANNER, CLASS, MESH_FILES, dict_text, field_text, positions_text, read_poly_mesh, time_name,
+                       write_case_file)
 
 FIELDS = {"d": "scalar", "U": "vector", "omega": "vector", "agglomerateId": "label", "active": "label",
           "typeId": "label", "origId": "label", "origProcId": "label", "soi": "scalar", "tag": "label"}
@@ -95,7 +96,11 @@ def read_run(run_dir):
 def mesh_cells(case, points):
     """Cell index of every point in the case's mesh (-1 outside), via pyvista's OpenFOAM reader."""
     import pyvista as pv
-    fd, foam = tempfile.mkstemp(suffix=".foam", prefix=".agglo-", dir=case)
+    try:
+        fd, foam = tempfile.mkstemp(suffix=".foam", prefix=".agglo-", dir=case)
+    except OSError as e:            # (pyvista's reader opens the case through a .foam file in it)
+        raise InputError(f"--case {case}: cannot write into it ({e.strerror}); the export writes its cloud into "
+                         "the case, which must be writable") from None
     os.close(fd)
     try:
         rd = pv.OpenFOAMReader(foam)
@@ -112,10 +117,11 @@ def mesh_cells(case, points):
 def check_case(case):
     if not os.path.isdir(case):
         raise InputError(f"--case {case}: no such folder")
-    for f in ("points", "faces", "owner", "neighbour", "boundary"):
+    for f in MESH_FILES:
         if not os.path.isfile(os.path.join(case, "constant", "polyMesh", f)):
             raise InputError(f"--case {case}: no mesh (constant/polyMesh/{f} is missing); "
                              "use --view to write a view-only case")
+    read_poly_mesh(case)            # a mesh that does not hold together is refused here, not misread
 
 
 def check_inside(case, x, what="particle"):
@@ -156,7 +162,7 @@ def check_frames(frames, where):
             if key not in fr:
                 continue
             a = np.asarray(fr[key], float)
-            bad = ~np.isfinite(a.reshape(len(a), -1)).all(axis=1)
+            bad = ~np.isfinite(a.reshape(len(a), -1)).all(axis=1) if len(a) else np.zeros(0, bool)  # (no particle yet)
             if key == "r":
                 bad |= ~(a > 0)
             if bad.any():
@@ -353,6 +359,11 @@ def check_view_target(case):
     ours = set(listed) | {VIEW_MARK, LOCK_NAME, SHARED_LOCK_NAME}
     for root, dirs, files in os.walk(case):
         dirs[:] = [d for d in dirs if not (root == case and _is_stage(case, d))]
+        for f in dirs + files:        # agglo writes no links: one here (a folder linked to a user's) is not ours
+            if os.path.islink(os.path.join(root, f)):
+                raise InputError(f"--case {case}: {os.path.relpath(os.path.join(root, f), case)} is a link, which "
+                                 "agglo export did not write; a view case is rewritten only while it holds nothing "
+                                 "else (nothing written)")
         for f in files:
             rel = os.path.relpath(os.path.join(root, f), case)
             if rel not in ours:

@@ -22,13 +22,14 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import shlex
 import shutil
 import subprocess
 import sys
 
 from agglo.errors import InputError
 
-from .foamfile import dict_text, strip
+from .foamfile import blank_comments, depth_at, dict_text, read_boundary, strip
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SRC = os.path.join(HERE, "openfoam_plugin")
@@ -139,8 +140,9 @@ def private_apt(log):
     from agglo.io import write_text
     write_text(os.path.join(state, "sources.list.d", name), text)
     write_text(os.path.join(state, "sources.list"), "")
-    opts = [f"-o Dir::State::Lists={state}/lists", f"-o Dir::Etc::SourceList={state}/sources.list",
-            f"-o Dir::Etc::SourceParts={state}/sources.list.d", f"-o Dir::Cache={state}/cache"]
+    q = shlex.quote
+    opts = [f"-o {q(f'Dir::State::Lists={state}/lists')}", f"-o {q(f'Dir::Etc::SourceList={state}/sources.list')}",
+            f"-o {q(f'Dir::Etc::SourceParts={state}/sources.list.d')}", f"-o {q(f'Dir::Cache={state}/cache')}"]
     if os.geteuid() == 0:          # else apt would hand the download to its _apt user, who cannot write here
         opts.append("-o APT::Sandbox::User=root")
     opts = " ".join(opts)
@@ -218,23 +220,29 @@ def build():
     lib = os.path.join(out, "lib", LIB_NAME)
     if os.path.isfile(lib):
         return lib
+    if re.search(r"\s", cache_dir()):
+        raise InputError(f"cache folder {cache_dir()!r}: OpenFOAM's wmake cannot build in a path with white "
+                         "space; set AGGLO_CACHE_DIR to a folder without it")
     os.makedirs(out, exist_ok=True)
     log = os.path.join(out, "build.log")
     tree = source_tree(log)
     print(f"building the aggloCriterion library into {out} (about a minute) ...", file=sys.stderr)
-    bashrc = f"export FOAM_INST_DIR={os.path.dirname(tree)}; set +eu; . {tree}/etc/bashrc; set -e"
+    q = shlex.quote         # (the cache folder may have white space in its path)
+    bashrc = (f"export FOAM_INST_DIR={q(os.path.dirname(tree))}; set +eu; . {q(os.path.join(tree, 'etc', 'bashrc'))}; "
+              "set -e")
     if not any(os.path.isfile(os.path.join(tree, "platforms", "tools", t, "wmkdepend"))
                for t in (os.listdir(os.path.join(tree, "platforms", "tools"))
                          if os.path.isdir(os.path.join(tree, "platforms", "tools")) else ())):
-        _sh(f"{bashrc}; cd {tree} && wmake/src/Allmake", log)
-    _sh(f"{bashrc}; cd {tree}/src && " + " && ".join(f"wmakeLnInclude -u {d}" for d in LN_INCLUDE), log)
+        _sh(f"{bashrc}; cd {q(tree)} && wmake/src/Allmake", log)
+    _sh(f"{bashrc}; cd {q(os.path.join(tree, 'src'))} && " + " && ".join(f"wmakeLnInclude -u {d}" for d in LN_INCLUDE),
+        log)
     work = os.path.join(out, "src")
     shutil.rmtree(work, ignore_errors=True)
     for rel in source_files():
         os.makedirs(os.path.dirname(os.path.join(work, rel)), exist_ok=True)
         shutil.copy(os.path.join(SRC, rel), os.path.join(work, rel))
     shutil.copy(_criterion_header(), work)
-    _sh(f"{bashrc}; export FOAM_USER_LIBBIN={out}/lib; cd {work} && wmake libso", log)
+    _sh(f"{bashrc}; export FOAM_USER_LIBBIN={q(os.path.join(out, 'lib'))}; cd {q(work)} && wmake libso", log)
     if not os.path.isfile(lib):
         raise RuntimeError(f"wmake finished but {lib} is missing (log: {log})")
     return lib
@@ -272,12 +280,11 @@ def patches(case):
     path = os.path.join(case, "constant", "polyMesh", "boundary")
     if not os.path.isfile(path):
         raise InputError(f"{case}: no mesh (constant/polyMesh/boundary is missing; run blockMesh first)")
-    body = strip(_read(path))
-    return [(m.group(1), m.group(2)) for m in re.finditer(r"(\w+)\s*\{[^}]*?\btype\s+(\w+)\s*;", body)]
+    return [(name, typ) for name, typ, _, _ in read_boundary(path)]
 
 
 def _remove_block(text, key):
-    m = re.search(rf"\n[ \t]*{key}\s*\{{", text)
+    m = re.search(rf"\n[ \t]*{key}\s*\{{", blank_comments(text))
     if not m:
         return text
     depth, i = 0, m.end() - 1
@@ -398,23 +405,50 @@ def configure(case, lib, cloud="kinematicCloud", material=None, wall_materials=N
             raise InputError(f"--fibre-radius {w}: not a wall patch; wall patches: {walls}")
         per_patch[w]["fibreRadius"] = check_fibre_radius(f"--fibre-radius {w}={rc!r}", rc)
     coeffs = {"coef": dict(meta["coef"]), "logImpacts": bool(log_impacts), "patches": per_patch}
-    if not re.search(r"\n\s*patchInteractionModel\s+\w+\s*;", text):
-        raise InputError(f"{props}: no 'patchInteractionModel' entry under subModels")
+    text = _remove_block(text, "aggloCriterionCoeffs")
+    entries = list(re.finditer(r"\bpatchInteractionModel\s+\w+\s*;", blank_comments(text)))
+    if len(entries) != 1:     # (one outside comments: a commented-out entry is not the cloud's)
+        raise InputError(f"{props}: " + ("no 'patchInteractionModel' entry" if not entries else
+                                          f"{len(entries)} 'patchInteractionModel' entries") +
+                         " outside comments; configure edits the one entry of the cloud's subModels")
+    if not os.path.isfile(lib):
+        raise InputError(f"--lib {lib}: no such file (build the library with agglo openfoam-plugin build)")
+    if re.search(r"\s", os.path.abspath(case)):
+        warn(f"the case path {os.path.abspath(case)!r} has white space, which OpenFOAM's solvers cannot open "
+             "(they stop with 'cannot open root directory'); move or link the case to a path without it")
     for line in case_notes(case, props, text, material, material_given or {}):
         warn(line)
-    text = _remove_block(text, "aggloCriterionCoeffs")
     block = ("patchInteractionModel aggloCriterion;\n\n    // written by agglo openfoam-plugin configure: "
              f"{meta['provenance']}\n    aggloCriterionCoeffs\n    {{\n{dict_text(coeffs, 8)}    }}\n")
-    text = re.sub(r"patchInteractionModel\s+\w+\s*;\n", lambda _: block, text, count=1)
-    from agglo.io import folder_lock, write_text
-    ctext = _read(ctl)
-    ctext = re.sub(r"(?m)^\s*libs\s*\([^)]*\)\s*;\n?", "", ctext)
-    ctext = ctext.rstrip() + f'\n\nlibs ("{os.path.abspath(lib)}");\n'
+    m = entries[0]
+    text = text[:m.start()] + block + text[m.end():]
+    from agglo.io import folder_lock, write_texts
+    ctext = _with_library(_read(ctl), os.path.abspath(lib))
     with folder_lock(case, shared=True):
-        write_text(props, text)
-        write_text(ctl, ctext)
+        try:
+            write_texts({props: text, ctl: ctext})       # both or neither: a half-configured case runs wrongly
+        except OSError as e:
+            raise InputError(f"{case}: cannot write {e.filename or 'the case'} ({e.strerror or e}); "
+                             "the case is unchanged") from None
     return (f"{case}: {cloud} ({SOLVER_CLOUD[app]}, {app}) uses aggloCriterion on wall patches {walls}; particle "
             f"rho = {material.rho:g} kg/m^3 (rho0); library {lib}")
+
+
+def _with_library(ctext, lib):
+    """controlDict text whose top-level ``libs`` entry (the last, which OpenFOAM uses; a new one if there is
+    none) lists ``lib`` after the case's own libraries; an earlier aggloCriterion library is dropped from it.
+    Entries in comments and in sub-dictionaries (a function object's libs) are left as they are."""
+    code = blank_comments(ctext)
+    top = [m for m in re.finditer(r"\blibs\s*\(([^)]*)\)\s*;", code) if depth_at(code, m.start()) == 0]
+    ours = f'"{lib}"'
+    if not top:
+        return ctext.rstrip() + f"\n\nlibs ({ours});\n"
+    m = top[-1]
+    for t in re.finditer(r'"[^"]*"|[^\s"]+', m.group(1)):      # (the rest of the list is kept as it is)
+        if os.path.basename(t.group(0).strip('"')) == LIB_NAME:
+            a, b = m.start(1) + t.start(), m.start(1) + t.end()
+            return ctext[:a] + ours + ctext[b:]
+    return ctext[:m.end(1)].rstrip() + f" {ours}" + ctext[m.end(1):]
 
 
 def fates(log):

@@ -43,7 +43,7 @@ from agglo.io import check_new_file, physical_memory
 from agglo.scene import MAX_GRAVITY
 from criteria.kernel import FIBRE, G_KSTICK, WALL, outcome_scalar
 
-from .foamfile import read_list, strip
+from .foamfile import read_poly_mesh, strip
 
 PATCH_KIND = {"wall": 0, "patch": 1, "symmetry": 2, "symmetryPlane": 2, "empty": 2, "wedge": 2}
 ACTIVE, DEPOSITED, ESCAPED = 0, 1, 2
@@ -54,20 +54,12 @@ class Mesh:
     """A polyMesh as flat arrays: face centres and unit normals (owner -> neighbour), cell-face CSR."""
 
     def __init__(self, case):
-        pm = os.path.join(case, "constant", "polyMesh")
-        for f in ("points", "faces", "owner", "neighbour", "boundary"):
-            if not os.path.isfile(os.path.join(pm, f)):
-                raise InputError(f"{case}: no mesh (constant/polyMesh/{f} is missing)")
-        try:
-            pts = np.array([[float(t) for t in r.strip("()").split()] for r in read_list(os.path.join(pm, "points"))])
-            faces = [np.array(r[r.index("(") + 1:r.rindex(")")].split(), np.int64)
-                     for r in read_list(os.path.join(pm, "faces"))]
-            owner = np.array(read_list(os.path.join(pm, "owner")), np.int64)
-            nbr = np.array(read_list(os.path.join(pm, "neighbour")), np.int64)
-        except ValueError as e:
-            raise InputError(f"{pm}: cannot read the mesh ({e}); write it in ASCII (foamFormatConvert)") from None
+        pts, faces, owner, nbr, self.patches = read_poly_mesh(case)
+        for name, typ, n, start in self.patches:
+            if typ not in PATCH_KIND:
+                raise InputError(f"{case}: patch {name} is of type {typ}, which the tracker does not handle (it "
+                                 f"handles {', '.join(PATCH_KIND)}; a cyclic pair would be taken as an outlet)")
         self.lo, self.hi = pts.min(0), pts.max(0)          # the mesh's bounding box
-        self.patches = _boundary(os.path.join(pm, "boundary"))
         nf, nc = len(faces), int(owner.max()) + 1
         self.ncells = nc
         Cf, Sf = np.zeros((nf, 3)), np.zeros((nf, 3))
@@ -84,7 +76,7 @@ class Mesh:
         self.kind = np.zeros(len(self.patches), np.int64)
         for k, (name, typ, n, start) in enumerate(self.patches):
             other[start:start + n, 0] = -1 - k
-            self.kind[k] = PATCH_KIND.get(typ, 1)
+            self.kind[k] = PATCH_KIND[typ]
         self.other = other
         cells = np.concatenate([owner, nbr])
         fidx = np.concatenate([np.arange(nf), np.arange(len(nbr))])
@@ -118,15 +110,6 @@ class Mesh:
         return out
 
 
-def _boundary(path):
-    body = strip(open(path).read())
-    out = []
-    for m in re.finditer(r"(\w+)\s*\{([^}]*)\}", body):
-        d = dict(re.findall(r"(\w+)\s+([^;]+);", m.group(2)))
-        out.append((m.group(1), d.get("type", "patch").strip(), int(d["nFaces"]), int(d["startFace"])))
-    return out
-
-
 def read_cell_vectors(path, ncells):
     """internalField of a volVectorField: uniform or nonuniform List<vector>."""
     if not os.path.isfile(path):
@@ -134,14 +117,24 @@ def read_cell_vectors(path, ncells):
     text = strip(open(path).read())
     m = re.search(r"internalField\s+uniform\s*\(([^)]*)\)", text)
     if m:
-        return np.tile(np.array(m.group(1).split(), float), (ncells, 1))
-    m = re.search(r"internalField\s+nonuniform\s+List<vector>\s*(\d+)\s*\((.*?)\)\s*;", text, re.S)
-    if not m:
-        raise InputError(f"{path}: internalField is neither uniform nor an ASCII nonuniform List<vector>")
-    u = np.array(re.sub(r"[()]", " ", m.group(2)).split(), float).reshape(-1, 3)
-    if len(u) != ncells:
-        raise InputError(f"{path}: {len(u)} values for {ncells} cells")
-    return u
+        rows = [m.group(1).split()]
+    else:
+        m = re.search(r"internalField\s+nonuniform\s+List<vector>\s*(\d+)\s*\((.*?)\)\s*;", text, re.S)
+        if not m:
+            raise InputError(f"{path}: internalField is neither uniform nor an ASCII nonuniform List<vector>")
+        rows = [r.split() for r in re.findall(r"\(([^()]*)\)", m.group(2))]
+        if len(rows) != ncells or int(m.group(1)) != ncells:
+            raise InputError(f"{path}: {m.group(1)} ({len(rows)} listed) values for {ncells} cells")
+    bad = next((k for k, r in enumerate(rows) if len(r) != 3), None)
+    if bad is not None:
+        raise InputError(f"{path}: internalField value {bad} has {len(rows[bad])} components; a vector has 3")
+    try:
+        u = np.array(rows, float)
+    except ValueError:
+        raise InputError(f"{path}: internalField holds a value that is not a number") from None
+    if not np.isfinite(u).all():
+        raise InputError(f"{path}: internalField value {int(np.argmax(~np.isfinite(u).all(axis=1)))} is NaN or inf")
+    return np.tile(u, (ncells, 1)) if len(u) == 1 and ncells != 1 else u
 
 
 def first_time(case):
@@ -392,13 +385,14 @@ def write_results(res, case, out, cloud="aggloTracked"):
     from agglo.io import folder_lock, write_json
     from agglo.output import write_vtu
     from .foamfile import time_name
-    from .openfoam import place_cloud
+    from .openfoam import check_replaceable, place_cloud
+    t = time_name(res["t_end"])
+    check_replaceable(case, t, cloud, "passiveParticle", "--cloud")     # before --out is made (nothing written)
     with folder_lock(out), folder_lock(case, shared=True):
         n = res["n"]
         fields = {"d": res["d"], "U": res["v"], "active": (res["state"] == ACTIVE).astype(np.int64),
                   "state": res["state"], "patchId": res["patch"], "origId": np.arange(n), "origProcId": np.zeros(n, int)}
         keep = res["state"] != ESCAPED
-        t = time_name(res["t_end"])
         place_cloud(case, t, cloud, res["x"][keep], {k: np.asarray(f)[keep] for k, f in fields.items()})
         write_vtu(os.path.join(out, "particles.vtu"), res["x"], dict(diameter=res["d"], velocity=res["v"],
                                                                      state=res["state"], patch=res["patch"]))

@@ -211,3 +211,41 @@ def test_lammps_export_never_overwrites_a_users_file(tmp_path, capsys, name):
     (out / "in.agglo").unlink()
     (out / "in.agglo").mkdir()
     _refused(argv, capsys, r"in.agglo there was not written")
+
+
+def test_view_case_holding_a_link_is_refused_and_what_the_link_reaches_survives(tmp_path, capsys):
+    """A view case whose system folder (or a listed file) was replaced by a link to the user's own files: the
+    rewrite removed the old view's files through the link (a user's controlDict, fvSchemes and fvSolution
+    outside the case were deleted) and ended in a traceback. Refused in one line, nothing touched."""
+    run = _run(tmp_path)
+    case = tmp_path / "v"
+    assert main(["export", "openfoam", str(run), "--case", str(case), "--cloud", "demCloud", "--view"]) == 0
+    capsys.readouterr()
+    user = tmp_path / "project" / "system"
+    user.mkdir(parents=True)
+    for f in ("controlDict", "fvSchemes", "fvSolution", "notes.txt"):
+        (user / f).write_text(f"mine {f}")
+    for linked in ("system", "system/controlDict"):
+        os.system(f"rm -rf {case}/system")
+        if linked == "system":
+            os.symlink(user, case / "system")
+        else:
+            (case / "system").mkdir()
+            for f in ("fvSchemes", "fvSolution"):
+                (case / "system" / f).write_text("")
+            os.symlink(user / "controlDict", case / "system" / "controlDict")
+        before = _tree(user)
+        _refused(["export", "openfoam", run, "--case", case, "--cloud", "demCloud", "--view"], capsys,
+                 f"{linked} is a link, which agglo export did not write")
+        assert _tree(user) == before and len(before) == 4
+
+
+def test_a_run_whose_first_frame_has_no_particle_is_exported(tmp_path, capsys):
+    """A run fed by a source has no particle in its first frame: the export ended in a numpy traceback."""
+    rng = np.random.default_rng(2)
+    frames = [dict(time=0.0, step=0, x=np.zeros((0, 3)), v=np.zeros((0, 3)), r=np.zeros(0)),
+              dict(time=1e-3, step=1, x=rng.uniform(0, 1e-4, (3, 3)), v=np.zeros((3, 3)), r=np.full(3, 1e-6))]
+    run = _run(tmp_path, frames)
+    case = tmp_path / "v"
+    assert main(["export", "openfoam", str(run), "--case", str(case), "--cloud", "demCloud", "--view"]) == 0
+    assert open(case / "0" / "lagrangian" / "demCloud" / "positions").read().split("\n")[-4:] == ["0", "(", ")", ""]

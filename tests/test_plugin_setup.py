@@ -46,6 +46,14 @@ def _case(tmp_path, monkeypatch, **kw):
     return case
 
 
+def _lib(tmp_path):
+    """A file standing in for the built library (configure checks that --lib exists)."""
+    lib = tmp_path / "lib" / plugin.LIB_NAME
+    lib.parent.mkdir(exist_ok=True)
+    lib.write_bytes(b"")
+    return str(lib)
+
+
 def _notes(capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert all(ln.startswith("agglo: note: ") for ln in err), err
@@ -60,10 +68,10 @@ def test_configure_keeps_the_modes_of_the_case_files(tmp_path, monkeypatch, caps
     os.chmod(ctl, 0o640)
     old = os.umask(0o077)
     try:
-        assert main(["openfoam-plugin", "configure", case, "--lib", "/x/libaggloCriterion.so"]) == 0
+        assert main(["openfoam-plugin", "configure", case, "--lib", _lib(tmp_path)]) == 0
     finally:
         os.umask(old)
-    assert "aggloCriterion" in open(props).read() and "/x/libaggloCriterion.so" in open(ctl).read()
+    assert "aggloCriterion" in open(props).read() and _lib(tmp_path) in open(ctl).read()
     assert stat.S_IMODE(os.stat(props).st_mode) == 0o644
     assert stat.S_IMODE(os.stat(ctl).st_mode) == 0o640
     assert _notes(capsys) == []         # impact_box's case: nothing left aside
@@ -79,7 +87,7 @@ def test_configure_says_what_it_leaves_aside(tmp_path, monkeypatch, capsys):
                         "        wallModel wallLocalSpringSliderDashpot;\n    }")
     assert "youngsModulus   5e10" in text and "pairCollision" in text
     open(props, "w").write(text)
-    assert main(["openfoam-plugin", "configure", case, "--lib", "/x.so"]) == 0
+    assert main(["openfoam-plugin", "configure", case, "--lib", _lib(tmp_path)]) == 0
     notes = _notes(capsys)
     assert len(notes) == 3, notes
     assert re.search(r"youngsModulus 5e10 .* not used by the criterion, which uses E = 1e\+10 Pa", notes[0])
@@ -91,7 +99,7 @@ def test_configure_says_what_it_leaves_aside(tmp_path, monkeypatch, capsys):
                                       "            sizeDistribution { type fixedValue; fixedValueDistribution "
                                       "{ value 1e-8; } }")
     open(props, "w").write(text)
-    assert main(["openfoam-plugin", "configure", case, "--lib", "/x.so", "--E", "5e10"]) == 0
+    assert main(["openfoam-plugin", "configure", case, "--lib", _lib(tmp_path), "--E", "5e10"]) == 0
     notes = _notes(capsys)
     assert len(notes) == 2 and "youngsModulus" not in notes[0]
     assert "parcel diameters 1e-08 .. 0.006 m (0/lagrangian/demInput/d and sizeDistribution)" in notes[0]
@@ -108,6 +116,44 @@ def test_configure_refusal_writes_nothing(tmp_path, monkeypatch, capsys):
     assert open(props).read() == text
 
 
+def test_configure_edits_the_real_entries_and_keeps_the_users_libraries(tmp_path, monkeypatch, capsys):
+    """The cloud's patchInteractionModel entry is found outside comments (with a comment after it on its
+    line, or a commented-out entry above it, the entry was left as it was while configure said it was done,
+    or the criterion was written into the comment); the case's own libraries stay in controlDict's libs
+    (they were deleted) and a function object's libs is not touched; configuring again replaces the
+    library's path, and a --lib that does not exist is refused with nothing written."""
+    case = _case(tmp_path, monkeypatch)
+    props = os.path.join(case, "constant", "kinematicCloudProperties")
+    ctl = os.path.join(case, "system", "controlDict")
+    text = open(props).read()
+    entry = "patchInteractionModel standardWallInteraction;"
+    assert text.count(entry) == 1
+    text = text.replace(entry, "/* patchInteractionModel rebound;\n    patchInteractionModel none; */\n    "
+                        + entry + " // bounce")
+    open(props, "w").write(text)
+    with open(ctl, "a") as fh:
+        fh.write('libs ("libmyBCs.so" "libfieldFunctionObjects.so");\n'
+                 'functions\n{\n    probes\n    {\n        libs ("libsampling.so");\n    }\n}\n')
+    for rep in range(2):
+        lib = str(tmp_path / f"build{rep}" / plugin.LIB_NAME)
+        os.makedirs(os.path.dirname(lib))
+        open(lib, "w").close()
+        assert main(["openfoam-plugin", "configure", case, "--lib", lib]) == 0
+        got = plugin.blank_comments(open(props).read())
+        assert re.findall(r"patchInteractionModel\s+(\w+)\s*;", got) == ["aggloCriterion"], got
+        assert got.count("aggloCriterionCoeffs") == 1
+        assert "/* patchInteractionModel rebound;" in open(props).read()     # the user's comment is kept
+        c = open(ctl).read()
+        assert f'libs ("libmyBCs.so" "libfieldFunctionObjects.so" "{lib}");' in c, c
+        assert 'libs ("libsampling.so");' in c and c.count(plugin.LIB_NAME) == 1, c
+    capsys.readouterr()
+    before = (open(props).read(), open(ctl).read())
+    assert main(["openfoam-plugin", "configure", case, "--lib", str(tmp_path / "none.so")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "none.so: no such file" in err[0], err
+    assert (open(props).read(), open(ctl).read()) == before
+
+
 def test_configure_names_fibre_patches(tmp_path, monkeypatch, capsys):
     """--fibre-radius PATCH=RC writes fibreRadius into that patch's entry (read by the plugin's
     AggloCriterion.C); a patch that is not a wall, or a bad radius, is one line and nothing is written."""
@@ -122,8 +168,41 @@ def test_configure_names_fibre_patches(tmp_path, monkeypatch, capsys):
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and needle in err[0], err
         assert open(props).read() == before
-    assert main(["openfoam-plugin", "configure", case, "--lib", "/x.so", "--fibre-radius", f"{wall}=5e-6"]) == 0
+    assert main(["openfoam-plugin", "configure", case, "--lib", _lib(tmp_path), "--fibre-radius", f"{wall}=5e-6"]) == 0
     text = open(props).read()
     block = text[text.index(f"{wall}", text.index("patches")):]
     m = re.search(r"fibreRadius\s+([0-9.e+-]+)\s*;", block[:block.index("}")])
     assert m and float(m.group(1)) == pytest.approx(5e-6, rel=1e-12), block[:400]
+
+
+def test_build_in_a_cache_path_with_white_space_is_one_line(tmp_path, monkeypatch, capsys):
+    """OpenFOAM's wmake cannot build under a path with white space (the build ended in a shell error from
+    its unquoted scripts): refused in one line, nothing made."""
+    cache = tmp_path / "my cache"
+    monkeypatch.setenv("AGGLO_CACHE_DIR", str(cache))
+    assert main(["openfoam-plugin", "build"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "white space" in err[0] and "AGGLO_CACHE_DIR" in err[0], err
+    assert not cache.exists()
+
+
+def test_configure_writes_both_files_or_neither(tmp_path, monkeypatch, capsys):
+    """system/ not writable (another owner): the cloud properties were rewritten for aggloCriterion, then the
+    controlDict write ended in a traceback, leaving a case whose solver cannot load the model. Now one line,
+    and both files as they were."""
+    import tempfile
+    case = _case(tmp_path, monkeypatch)
+    files = [os.path.join(case, "constant", "kinematicCloudProperties"), os.path.join(case, "system", "controlDict")]
+    before = [open(f).read() for f in files]
+    real = tempfile.mkstemp
+
+    def read_only_system(*a, **kw):
+        if os.path.basename(kw.get("dir", "")) == "system":
+            raise PermissionError(13, "Permission denied", kw["dir"])
+        return real(*a, **kw)
+    monkeypatch.setattr(tempfile, "mkstemp", read_only_system)
+    assert main(["openfoam-plugin", "configure", case, "--lib", _lib(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "Permission denied" in err[0] and "the case is unchanged" in err[0], err
+    assert [open(f).read() for f in files] == before
+    assert not [f for f in os.listdir(os.path.join(case, "constant")) if f.endswith(".part")]
