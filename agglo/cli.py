@@ -15,6 +15,7 @@ prints it and returns 2.
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import math
 import os
@@ -390,6 +391,12 @@ def _terminated(signum, frame):
     raise Terminated
 
 
+# a write the machine refused (a full disk or quota, a read-only or unwritable place, a name or file too
+# long): one line, exit 2, whatever command met it
+WRITE_FAILURES = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.ENAMETOOLONG,
+                  errno.EFBIG}
+
+
 def main(argv=None):
     import signal
     import threading
@@ -415,6 +422,13 @@ def main(argv=None):
     except BrokenPipeError:             # `agglo ... | head`: the reader left; nothing more to say
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())   # no second error at exit
         return 0
+    except OSError as e:
+        if e.errno not in WRITE_FAILURES:
+            raise
+        if "agglo.run" in sys.modules:
+            sys.modules["agglo.run"].close_progress_line()
+        sys.stderr.write(f"agglo: error: cannot write {e.filename or 'a file'}: {e.strerror}\n")
+        return 2
     finally:
         if main_thread:
             signal.signal(signal.SIGTERM, before)

@@ -37,11 +37,27 @@ def _register(fn):
         _REGISTERED.add(id(fn))
 
 
+def cache_beside_agglos(numba, package=None):
+    """numba caches a compiled function beside its source (``__pycache__``) when that folder can be written,
+    else under NUMBA_CACHE_DIR, else in the home folder: for agglo installed by another user, with a home
+    that cannot be written, each cached function failed ("no locator available"). Then numba's cache goes
+    into agglo's cache folder (:func:`agglo.kernels.cache_dir`, which honours AGGLO_CACHE_DIR); a cache
+    folder the user chose for numba is kept."""
+    import os
+    package = package or os.path.dirname(os.path.abspath(__file__))
+    pyc = os.path.join(package, "__pycache__")
+    if numba.config.CACHE_DIR or os.access(pyc if os.path.isdir(pyc) else package, os.W_OK):
+        return
+    from .kernels import cache_dir
+    numba.config.CACHE_DIR = str(cache_dir() / "numba")
+
+
 def load_numba():
     """Import numba (once) and register every helper marked so far; returns the numba module."""
     global _NUMBA
     if _NUMBA is None:
         import numba
+        cache_beside_agglos(numba)
         _NUMBA = numba
     for fn in _PENDING:
         _register(fn)

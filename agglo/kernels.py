@@ -30,6 +30,7 @@ import sys
 import tempfile
 
 from .contact import REGISTRY, SLOTS, selection_key, validate_selection
+from .errors import InputError
 from .io import atomic_path
 
 _PKG = pathlib.Path(__file__).resolve().parent
@@ -50,9 +51,26 @@ def cache_dir():
         probe.unlink()
         return d
     except OSError:                      # read-only home: a per-user temporary folder still caches
-        d = pathlib.Path(tempfile.gettempdir()) / f"agglo-{os.getuid()}"
-        d.mkdir(parents=True, exist_ok=True)
-        return d
+        return private_temp_folder()
+
+
+def private_temp_folder():
+    """``$TMPDIR/agglo-UID``, made 0700 if new. The kernels in it are imported: one that another user owns,
+    or that others can write, would run their code, so it is refused (one line naming it)."""
+    import stat
+    d = pathlib.Path(tempfile.gettempdir()) / f"agglo-{os.getuid()}"
+    try:
+        d.mkdir(mode=0o700)
+    except FileExistsError:
+        pass
+    except OSError as e:
+        raise InputError(f"cannot make the cache folder {d} ({e.strerror}); set AGGLO_CACHE_DIR to a folder "
+                         "of yours") from None
+    st = os.lstat(d)
+    if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.getuid() or st.st_mode & 0o022:
+        raise InputError(f"the cache folder {d} (the home's cannot be written) is not a folder of yours that only "
+                         "you can write; set AGGLO_CACHE_DIR to a folder of yours")
+    return d
 
 
 def _scope_names(table, used, bound):

@@ -24,10 +24,12 @@ def cmd_sweep(a):
 def cmd_fit(a):
     import os
     from .fit import run_fit
+    from agglo.io import check_new_file
     out = a.out
     if os.path.exists(out):
         raise InputError(f"--out {out} already exists: agglo fit writes a new file only (the installed coefficients "
                          "are never overwritten; copy a refit over criteria/data/coefficients.json to use it)")
+    check_new_file(out, "--out")        # (an empty path, a missing folder, a link: before the sweeps, not after)
     doc = run_fit(a.sweeps, a.n_fit, a.n_holdout, a.seed, a.scheduler, a.workers, out, progress=not a.json)
     if a.json:
         print(json_text(doc))

@@ -172,10 +172,11 @@ def load(path):
     if not os.path.isfile(path):
         raise InputError(f"results {path}: not a file (give the path of a JSON-lines results file)")
     rows = []
+    torn = torn_tail(path)
     try:
         with open(path) as f:
             for k, line in enumerate(f, 1):
-                if line.strip():
+                if line.strip() and not (torn is not None and not line.endswith("\n")):
                     r = json.loads(line)
                     if not isinstance(r, dict) or "key" not in r:
                         raise ValueError("no 'key'")
@@ -188,7 +189,56 @@ def load(path):
     return rows
 
 
-def _progress(done, total, t0, stream=sys.stderr):
+def torn_tail(path):
+    """The offset of a last line that has no end of line and is not a whole record (a write cut short: a
+    killed sweep, a full disk), or None. That fragment is not a record: :func:`load` leaves it out and
+    :func:`run` cuts it off before it appends."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(0, os.SEEK_END)
+            size = f.tell()
+            if size == 0:
+                return None
+            f.seek(max(0, size - (1 << 20)))
+            tail = f.read()
+    except OSError:
+        return None
+    if tail.endswith(b"\n"):
+        return None
+    cut = tail.rfind(b"\n") + 1
+    try:
+        r = json.loads(tail[cut:])
+        if isinstance(r, dict) and "key" in r:
+            return None
+    except ValueError:
+        pass
+    return size - (len(tail) - cut)
+
+
+def _open_results(results):
+    """The results file opened for appending and locked (fcntl.flock) for this sweep alone; never through a
+    link; a torn last line (:func:`torn_tail`) cut off. Refusals are one line."""
+    import fcntl
+    from agglo.errors import InputError
+    if os.path.islink(results):
+        raise InputError(f"results {results}: a link; give the path of the results file itself (a sweep does not "
+                         "write through links)")
+    os.makedirs(os.path.dirname(os.path.abspath(results)), exist_ok=True)
+    fd = os.open(results, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        raise InputError(f"results {results}: another sweep is writing it; wait for it or give another file") from None
+    cut = torn_tail(results)
+    if cut is not None:
+        os.ftruncate(fd, cut)
+        print(f"agglo: note: results {results}: a torn last line (a write cut short) was left out", file=sys.stderr)
+    return fd
+
+
+def _progress(done, total, t0, stream=None):
+    stream = stream or sys.stderr       # (the stream of the call, not of the import)
     frac = done / total if total else 1.0
     el = time.perf_counter() - t0
     eta = el / done * (total - done) if done else float("nan")
@@ -220,19 +270,31 @@ def run(points, results, scheduler=None, workers=None, progress=True):
                 raise InputError(f"--scheduler {scheduler!r}: cannot connect ({type(e).__name__}: {str(e)[:80]}); "
                                  "give the address of a running Dask scheduler, such as tcp://host:8786") from None
     try:
-        os.makedirs(os.path.dirname(os.path.abspath(results)), exist_ok=True)
-        f = open(results, "a")
-    except OSError as e:
+        fd = _open_results(results)
+    except (OSError, InputError) as e:
         if client is not None:
             client.close()
+        if isinstance(e, InputError):
+            raise
         raise InputError(f"results {results}: cannot write it ({e.strerror or e})") from None
+    have.update({r["key"]: r for r in load(results)})   # (what another sweep added before the lock)
+    todo = [p for p in todo if key(p) not in have]
     t0 = time.perf_counter()
     done = 0
-    with f:
+    with os.fdopen(fd, "ab", buffering=0):
         def record(r):
             nonlocal done
-            f.write(json.dumps(r) + "\n")
-            f.flush()
+            line = memoryview((json.dumps(r) + "\n").encode())
+            end = os.lseek(fd, 0, os.SEEK_END)
+            try:
+                while line:
+                    line = line[os.write(fd, line):]
+            except OSError as e:          # a full disk: the record cut short is cut off, the rest is kept
+                os.ftruncate(fd, end)
+                if progress and done:
+                    sys.stderr.write("\n")            # (the progress line ends before the error's)
+                raise InputError(f"results {results}: cannot write it ({e.strerror or e}); the {len(have)} records "
+                                 "before are kept, and the same command resumes from them") from None
             have[r["key"]] = r
             done += 1
             if progress:

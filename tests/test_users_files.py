@@ -1,6 +1,7 @@
 """What a new user's trial and an attack on the inputs found (December 2026): commands that wrote over or
 among a user's files, and inputs that ended in a traceback. Each is refused in one line (exit 2), with the
 user's files unchanged and nothing created."""
+import json
 import os
 
 import numpy as np
@@ -105,6 +106,65 @@ def test_sweep_results_and_scheduler_refused_in_one_line(tmp_path, capsys):
     _refused(["fit", "--sweeps", res, "--out", tmp_path / "c.json", "--workers", "0", "--n-fit", "10",
               "--n-holdout", "10"], capsys, r"--sweeps .*not a folder")
     assert not (tmp_path / "c.json").exists()
+
+
+def test_sweep_results_never_through_a_link_one_writer_and_a_torn_line_cut_off(tmp_path, capsys, monkeypatch):
+    """The results file: a link (dangling, or to a user's file) was written through, creating or appending to
+    the file it names; two sweeps into one file both appended (12 lines, 6 keys); a full disk left half a
+    line, after which the same command refused the file. Now a link is refused, a second writer is refused
+    while the first holds the file's lock, a write that fails is cut back to the records before it (one
+    line, exit 2), and a torn last line is left out and cut off when the sweep resumes."""
+    import errno
+    import fcntl
+    victim = tmp_path / "victim.jsonl"
+    link = tmp_path / "link.jsonl"
+    os.symlink(victim, link)
+    args = ["sweep", "--kind", "impact", "--n", "2", "--workers", "0", "--results"]
+    _refused(args + [link], capsys, r"a link; give the path of the results file itself")
+    assert not victim.exists()
+    res = tmp_path / "s.jsonl"
+    fd = os.open(res, os.O_WRONLY | os.O_CREAT)
+    fcntl.flock(fd, fcntl.LOCK_EX)                  # another sweep writing it
+    try:
+        _refused(args + [res], capsys, r"another sweep is writing it")
+    finally:
+        os.close(fd)
+    assert res.read_text() == ""
+    real_write, calls = os.write, []
+
+    def full_disk(fd, data):                        # the second record: half of it, then the disk is full
+        calls.append(len(data))
+        if len(calls) == 2:
+            real_write(fd, bytes(data[:len(data) // 2]))
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_write(fd, data)
+    monkeypatch.setattr(os, "write", full_disk)
+    _refused(args + [res, "--json"], capsys,
+             r"cannot write it \(No space left on device\); the 1 records before are kept")
+    monkeypatch.setattr(os, "write", real_write)
+    lines = res.read_text().split("\n")
+    assert len(lines) == 2 and lines[1] == "" and json.loads(lines[0])["key"]
+    with open(res, "a") as f:                        # a write cut short by a kill: half a record, no end of line
+        f.write('{"kind": "impact", "fam')
+    assert main([str(a) for a in args + [res]]) == 0
+    assert "a torn last line (a write cut short) was left out" in capsys.readouterr().err
+    recs = [json.loads(ln) for ln in res.read_text().splitlines()]
+    assert len(recs) == 2 and len({r["key"] for r in recs}) == 2
+
+
+def test_fit_out_checked_before_the_sweeps(tmp_path, capsys):
+    """agglo fit checked --out only when it wrote it, after every sweep had run: an empty path printed
+    'written' and exited 0 with nothing written, a path under a file or a name over 255 bytes ended in a
+    traceback, and a dangling link was replaced. Each is now refused in one line before the sweeps."""
+    (tmp_path / "afile").write_text("")
+    os.symlink(tmp_path / "nothere", tmp_path / "dl.json")
+    for out, needle in (("", "give a file path in an existing folder"),
+                        (tmp_path / "afile" / "c.json", "is not a folder"),
+                        (tmp_path / ("y" * 300 + ".json"), "longer than 255 bytes"),
+                        (tmp_path / "dl.json", "a link \\(to nothing\\) of that name exists")):
+        _refused(["fit", "--sweeps", tmp_path / "sw", "--n-fit", "10", "--n-holdout", "10", "--workers", "0",
+                  "--out", out], capsys, needle)
+    assert not (tmp_path / "sw").exists() and os.path.islink(tmp_path / "dl.json")
 
 
 def test_sweep_sizes_and_criterion_report_sweeps_refused_before_anything_is_written(tmp_path, capsys):
@@ -374,3 +434,74 @@ def test_the_kernel_cache_files_follow_the_umask(tmp_path):
         files = [f for f in cache.iterdir() if f.suffix == ".py"]
         assert files and all(stat.S_IMODE(f.stat().st_mode) == mode for f in files), \
             [(f.name, oct(f.stat().st_mode)) for f in files]
+
+
+def test_a_write_the_machine_refuses_is_one_line_in_any_command(tmp_path, capsys, monkeypatch):
+    """A full disk met by a command without its own handling (here the LAMMPS export, which stopped with a
+    traceback after scene.data) ends in one line, exit 2."""
+    import errno
+    from agglo import io
+    real = io.atomic_path
+
+    def full_at_the_deck(path):
+        if str(path).endswith("in.agglo"):
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        return real(path)
+    monkeypatch.setattr(io, "atomic_path", full_at_the_deck)
+    scene = tmp_path / "s.toml"
+    scene.write_text('[scene]\nname = "s"\ndt = 1e-9\n[domain]\nlo = [0, 0, 0]\nhi = [2e-5, 2e-5, 2e-5]\n'
+                     '[[particles]]\npositions = [[1e-5, 1e-5, 1e-5]]\nradius = 1e-6\n[stop]\nsteps = 10\n')
+    _refused(["export", "lammps", scene, "--out", tmp_path / "L"], capsys,
+             r"cannot write .*in.agglo: No space left on device")
+
+
+def test_the_caches_of_a_user_who_cannot_write_home_or_the_package(tmp_path, monkeypatch):
+    """A user whose home cannot be written: the kernels go to $TMPDIR/agglo-UID, which must be that user's
+    own folder that no one else can write (the kernels in it are imported: a root-owned 777 folder was used
+    silently, one of another user's ended in a traceback); numba's own cache, which goes beside the
+    package's sources, goes into agglo's cache folder when the package cannot be written (every cached
+    function failed: "no locator available")."""
+    from types import SimpleNamespace
+    import tempfile
+    from agglo.errors import InputError
+    from agglo.jit import cache_beside_agglos
+    from agglo.kernels import private_temp_folder
+    monkeypatch.setattr(tempfile, "gettempdir", lambda: str(tmp_path))
+    d = private_temp_folder()
+    assert d == tmp_path / f"agglo-{os.getuid()}" and (os.stat(d).st_mode & 0o777) == 0o700
+    os.chmod(d, 0o777)
+    with pytest.raises(InputError, match="not a folder of yours that only you can write"):
+        private_temp_folder()
+    os.rmdir(d)
+    os.symlink(tmp_path, d)
+    with pytest.raises(InputError, match="not a folder of yours"):
+        private_temp_folder()
+    monkeypatch.setenv("AGGLO_CACHE_DIR", str(tmp_path / "cache"))
+    numba = SimpleNamespace(config=SimpleNamespace(CACHE_DIR=""))
+    cache_beside_agglos(numba, package=str(tmp_path))          # writable: numba caches beside the sources
+    assert numba.config.CACHE_DIR == ""
+    monkeypatch.setattr(os, "access", lambda path, mode: False)
+    cache_beside_agglos(numba, package=str(tmp_path))
+    assert numba.config.CACHE_DIR == str(tmp_path / "cache" / "numba")
+    numba.config.CACHE_DIR = "/mine"                              # the user's choice stays
+    cache_beside_agglos(numba, package=str(tmp_path))
+    assert numba.config.CACHE_DIR == "/mine"
+
+
+def test_a_link_replaced_by_a_write_lends_it_no_mode(tmp_path):
+    """A write to a name that is a link replaces the link with the file (never writes through it); the new
+    file took the mode of the file the link named (0640 where the umask gives 0644)."""
+    from agglo.io import umask, write_text
+    victim = tmp_path / "victim"
+    victim.write_text("theirs")
+    os.chmod(victim, 0o640)
+    link = tmp_path / "summary.json"
+    os.symlink(victim, link)
+    old = os.umask(0o022)
+    try:
+        write_text(link, "{}")
+        assert umask() == 0o022
+    finally:
+        os.umask(old)
+    assert not os.path.islink(link) and (os.stat(link).st_mode & 0o777) == 0o644
+    assert victim.read_text() == "theirs" and (os.stat(victim).st_mode & 0o777) == 0o640
