@@ -109,6 +109,7 @@ from agglo.walls import lammps_region_wall
 GENERATIONS = {"2021": "LAMMPS 29 Sep 2021 (before the granular refactor)",
                "2025": "LAMMPS 22 Jul 2025 (granular sub-model classes; any release from 2023 on)"}
 DUMP = "dump.agglo"
+DATA = "scene.data"       # the deck's atoms at step 0 (read_data)
 META = "agglo_export.json"
 RAN = "agglo_deck_ran.txt"      # the deck writes its id here when LAMMPS starts it (agglo import lammps checks it)
 DUMP_COLUMNS = "id type radius mass x y z vx vy vz omegax omegay omegaz"
@@ -612,7 +613,7 @@ def export(scene, out, version=None):
     check_own_files(out)                     # before the lock file too: a refusal leaves the folder as it was
     with folder_lock(out, shared=True):      # everything above refuses before a file is written
         check_own_files(out)                 # (again under the lock)
-        write_text(os.path.join(out, "scene.data"), "\n".join(data) + "\n")
+        write_text(os.path.join(out, DATA), "\n".join(data) + "\n")
         write_text(os.path.join(out, "in.agglo"), "\n".join(c) + "\n")
         write_json(os.path.join(out, META), meta)
     rep = [f"wrote {os.path.join(out, 'scene.data')} ({len(r)} atoms, {T} type(s)), "

@@ -25,7 +25,7 @@ import numpy as np
 from agglo.errors import InputError
 from agglo.walls import wall_gaps
 
-from .lammps import DUMP, DUMP_COLUMNS, META, RAN
+from .lammps import DATA, DUMP, DUMP_COLUMNS, META, RAN
 
 
 def read_dump(path):
@@ -35,17 +35,18 @@ def read_dump(path):
     with open(path) as f:
         lines = f.read().splitlines()
     i = 0
-    while i < len(lines):
-        if lines[i].startswith("ITEM: TIMESTEP"):
-            step = int(lines[i + 1])
-            n = int(lines[i + 3])
-            cols = lines[i + 8].split()[2:]
-            rows = np.array([ln.split() for ln in lines[i + 9:i + 9 + n]], float).reshape(n, len(cols))
-            if not frames or frames[-1][0] != step:
-                frames.append((step, {c: rows[:, k] for k, c in enumerate(cols)}))
-            i += 9 + n
-        else:
-            i += 1
+    while i < len(lines):        # each frame: its 9 ITEM lines, then exactly NUMBER OF ATOMS rows
+        if not (lines[i] == "ITEM: TIMESTEP" and lines[i + 2] == "ITEM: NUMBER OF ATOMS"
+                and lines[i + 4].startswith("ITEM: BOX BOUNDS") and lines[i + 8].startswith("ITEM: ATOMS ")):
+            raise ValueError(f"line {i + 1} is not the start of a frame (ITEM: TIMESTEP ...): a NUMBER OF ATOMS "
+                             "that is not the frame's row count, or lines that are not the deck's dump")
+        step = int(lines[i + 1])
+        n = int(lines[i + 3])
+        cols = lines[i + 8].split()[2:]
+        rows = np.array([ln.split() for ln in lines[i + 9:i + 9 + n]], float).reshape(n, len(cols))
+        if not frames or frames[-1][0] != step:
+            frames.append((step, {c: rows[:, k] for k, c in enumerate(cols)}))
+        i += 9 + n
     return frames
 
 
@@ -89,7 +90,12 @@ def check_dump_of_deck(src, meta, frames):
                                                                             if missing else "") +
                          f" (a run stopped early, a damaged dump or the dump of another deck); {rerun}")
     lo_r, hi_r = RANGES["radius"][:2]
+    ntypes = len(type_materials(meta))
     for step, d in frames:
+        t = np.asarray(d["type"])
+        if len(t) and not (np.all(t == np.round(t)) and t.min() >= 1 and t.max() <= ntypes):
+            raise InputError(f"{src}: {DUMP} at step {step} holds atom types outside the deck's 1..{ntypes}: "
+                             f"not this deck's; {rerun}")
         ids = np.asarray(d["id"])
         if len(ids) > meta["injected"] or len(np.unique(ids)) != len(ids) or (
                 len(ids) and (ids.min() < 1 or ids.max() > meta["injected"])):
@@ -103,6 +109,58 @@ def check_dump_of_deck(src, meta, frames):
                f"a speed above {SPEED_MAX:g} m/s" if len(v) and magnitudes(v).max() > SPEED_MAX else None)
         if bad:
             raise InputError(f"{src}: {DUMP} at step {step} holds {bad}: damaged, or a run gone unstable; {rerun}")
+
+
+def data_atoms(path):
+    """{id: (type, radius, (x, y, z))} of the ``Atoms # sphere`` section of the deck's data file (rows id type
+    diameter density x y z; none without the section), or None when the folder has no data file."""
+    if not os.path.isfile(path):
+        return None
+    with open(path) as f:
+        lines = f.read().splitlines()
+    out = {}
+    k = next((i for i, ln in enumerate(lines) if ln.split("#")[0].strip() == "Atoms"), None)
+    if k is None:
+        return out            # (a scene whose particles all come from sources)
+    k += 1
+    while k < len(lines) and not lines[k].strip():
+        k += 1
+    for ln in lines[k:]:
+        t = ln.split()
+        if not t:
+            break
+        try:
+            out[int(t[0])] = (int(t[1]), 0.5 * float(t[2]), np.array(t[4:7], float))
+        except (ValueError, IndexError):
+            raise InputError(f"{path}: the Atoms row {ln[:60]!r} is not 'id type diameter density x y z'") from None
+    return out
+
+
+def check_first_frame(src, meta, frame):
+    """The atoms of the deck's data file are those of the dump's first frame (step 0): the same ids, types,
+    radii and positions (to round-off; across a periodic face, to the box's length). A dump of another
+    scene copied into the folder (with or without its deck id) is refused."""
+    atoms = data_atoms(os.path.join(src, DATA))
+    if atoms is None:
+        return
+    ids = frame["id"].astype(np.int64)
+    at = {int(i): k for k, i in enumerate(ids)}
+    lo, hi, per = np.array(meta["lo"], float), np.array(meta["hi"], float), np.array(meta["periodic"], bool)
+    L = hi - lo
+    tol = 1e-9 * float(np.max(np.abs(np.concatenate([lo, hi]))) or 1.0)
+    for i, (typ, r, x) in atoms.items():
+        k = at.get(i)
+        why = None
+        if k is None:
+            why = "is missing"
+        else:
+            dx = np.array([frame[c][k] for c in ("x", "y", "z")]) - x
+            dx[per] -= L[per] * np.round(dx[per] / L[per])
+            if int(frame["type"][k]) != typ or abs(frame["radius"][k] - r) > 1e-9 * r or np.abs(dx).max() > tol:
+                why = "differs in type, radius or position"
+        if why:
+            raise InputError(f"{src}: atom {i} of {DATA} {why} in {DUMP}'s first frame: the dump is not a run of "
+                             f"this deck; rerun the deck (cd {src} && lmp -in in.agglo)")
 
 
 def _state(d, meta):
@@ -180,10 +238,11 @@ def import_run(src, out):
     frames = last_run(frames)
     if not frames:
         raise InputError(f"{dpath}: no frames")
-    check_dump_of_deck(src, meta, frames)
-    missing = [c for c in DUMP_COLUMNS.split() if c not in frames[0][1]]
+    missing = sorted({c for _, d in frames for c in DUMP_COLUMNS.split() if c not in d})
     if missing:
         raise InputError(f"{dpath}: missing column(s) {missing}; the deck's dump must hold {DUMP_COLUMNS}")
+    check_dump_of_deck(src, meta, frames)
+    check_first_frame(src, meta, frames[0][1])
     with folder_lock(out):                   # everything above refuses before a file is written
         pvd, series = [], []
         for k, (step, d) in enumerate(frames):

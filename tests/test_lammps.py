@@ -363,6 +363,61 @@ def test_import_takes_only_the_complete_last_run_of_the_deck_exported_there(tmp_
     assert not any((tmp_path / f"r{k}").exists() for k in range(1, 6))
 
 
+def _without_last_column(text):
+    """A dump with its last column (omegaz) left out of every frame."""
+    out, left = [], 0
+    for ln in text.split("\n"):
+        if ln.startswith("ITEM: ATOMS"):
+            out.append(ln.rsplit(" ", 1)[0])
+            left = -1
+        elif left == -1 and ln and not ln.startswith("ITEM:"):
+            out.append(ln.rsplit(" ", 1)[0])
+        else:
+            left = 0 if ln.startswith("ITEM:") else left
+            out.append(ln)
+    return "\n".join(out)
+
+
+def test_import_refuses_a_dump_that_is_not_this_decks(tmp_path, capsys):
+    """A dump whose NUMBER OF ATOMS is below its rows (the rows beyond were skipped: atoms dropped silently),
+    one with an atom type the deck does not have (type 0 took the last material), one without a column
+    (a KeyError), and the dump of another scene copied in without its deck id (read as this deck's run) are
+    each refused in one line, with nothing written."""
+    from agglo.scene import Scene
+    from coupling.lammps import export
+    need("2021")
+    base = {"scene": {"name": "a", "dt": 1e-9}, "domain": {"lo": [0, 0, 0], "hi": [2e-5] * 3},
+            "particles": [{"positions": [[1e-5, 1e-5, 1e-5], [1.3e-5, 1e-5, 1e-5]], "radius": 1e-6,
+                           "velocity": [[0, 0, 0], [-0.2, 0, 0]]}],
+            "output": {"every": 100}, "stop": {"steps": 200}}
+    other = dict(base, particles=[{"positions": [[5e-6, 5e-6, 5e-6], [1.5e-5, 5e-6, 5e-6]], "radius": 2e-6}])
+    decks = {}
+    for name, d in (("a", base), ("b", other)):
+        decks[name] = str(tmp_path / name)
+        export(Scene(d, source=str(tmp_path / f"{name}.toml")), decks[name], version="2021")
+        run_deck(decks[name], "2021")
+    dump = os.path.join(decks["a"], DUMP)
+    good = open(dump).read()
+    assert main(["import", "lammps", decks["a"], "--out", str(tmp_path / "ok")]) == 0
+    rows = good.split("\n")
+    atoms = [i for i, ln in enumerate(rows) if ln.startswith("ITEM: ATOMS")]
+    typed = list(rows)
+    t = typed[atoms[0] + 1].split()
+    t[1] = "0"
+    typed[atoms[0] + 1] = " ".join(t)
+    cases = [(good.replace("ITEM: NUMBER OF ATOMS\n2\n", "ITEM: NUMBER OF ATOMS\n1\n"),
+              r"line \d+ is not the start of a frame"),
+             ("\n".join(typed), r"atom types outside the deck's 1\.\.1"),
+             (_without_last_column(good), r"missing column\(s\) \['omegaz'\]"),
+             (open(os.path.join(decks["b"], DUMP)).read(), r"atom 1 of scene.data differs in type, radius or position")]
+    capsys.readouterr()
+    for k, (text, pattern) in enumerate(cases):
+        with open(dump, "w") as f:
+            f.write(text)
+        _bad(["import", "lammps", decks["a"], "--out", str(tmp_path / f"r{k}")], capsys, pattern)
+        assert not (tmp_path / f"r{k}").exists()
+
+
 def test_plate_scene_on_two_ranks_imported(tmp_path, capsys):
     """The plate scene (stagnation flow, gravity, source, adhesive steel wall), shortened, on 2 ranks of the
     current LAMMPS, imported: particles enter from the source at its rate, none escapes in this short run
