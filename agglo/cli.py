@@ -234,8 +234,12 @@ def cmd_study(a):
     crit = next((r["theta_deg"] for r in rows if r["v_cn"] < 0.98 * v0), None)
     if rows[0]["compile_time_s"] > 0.05:
         print(f"(the first row also paid {rows[0]['compile_time_s']:.1f} s of JIT compile or cache load, not in its ms)")
-    print(f"V_CN stays at {v0:.4f} m/s at low angles"
-          + (f" and drops by more than 2 % from {crit:g} deg on" if crit is not None else ""))
+    if len(rows) == 1:                  # (one angle says nothing about how V_CN changes with it)
+        print(f"V_CN {v0:.4g} m/s at {rows[0]['theta_deg']:g} deg")
+    else:
+        print(f"V_CN stays at {v0:.4g} m/s from {rows[0]['theta_deg']:g} deg"
+              + (f" and drops by more than 2 % from {crit:g} deg on" if crit is not None else
+                 f" to {rows[-1]['theta_deg']:g} deg (within 2 %)"))
     with folder_lock(out):
         write_json(os.path.join(out, "vcn_vs_angle.json"), dict(rows=rows, wall_time_s=total))
         write_text(os.path.join(out, "vcn_vs_angle.csv"), "theta_deg,v_c,v_cn,v_c_error,evaluations\n" + "".join(

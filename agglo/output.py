@@ -69,12 +69,24 @@ def write_h5(path, groups):
 
 
 def read_h5(path):
+    """{group: {dataset: array, "_attrs": {attribute: value}}} of an HDF5 file agglo wrote (a run's
+    timeseries.h5, a checkpoint). A path that is not such a readable file (missing, a folder, truncated,
+    damaged, not HDF5, not groups of datasets) raises InputError naming it, not h5py's exception."""
     import h5py
+    from .errors import InputError
+    if not isinstance(path, (str, bytes, os.PathLike)):
+        raise InputError(f"read_h5: path {path!r} is not a file path")
+    if not os.path.isfile(path):
+        raise InputError(f"{os.fspath(path)!r}: no such file" + (" (a folder)" if os.path.isdir(path) else ""))
     out = {}
-    with h5py.File(path, "r") as f:
-        for g in f:
-            out[g] = {k: f[g][k][()] for k in f[g]}
-            out[g]["_attrs"] = dict(f[g].attrs)
+    try:
+        with h5py.File(path, "r") as f:
+            for g in f:
+                out[g] = {k: f[g][k][()] for k in f[g]}
+                out[g]["_attrs"] = dict(f[g].attrs)
+    except (OSError, KeyError, ValueError, TypeError, AttributeError, RuntimeError) as e:   # h5py's "damaged"
+        raise InputError(f"{os.fspath(path)}: not a readable HDF5 file of agglo's ({type(e).__name__}: "
+                         f"{' '.join(str(e).split())[:80]})") from None
     return out
 
 

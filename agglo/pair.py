@@ -131,6 +131,9 @@ def parse_radius2(r2):
         return math.inf
     if r2 is None or (isinstance(r2, float) and r2 == math.inf):
         return math.inf
+    if isinstance(r2, str) and r2.strip().lower().startswith(("fibre", "fiber")):
+        raise InputError(f"r2 = {r2!r}: collide takes a radius in m or 'wall'; a fibre (the command line's "
+                         "'fibre:RC') is a fixed sphere of radius RC here: criteria.sweep.fibre_as_sphere")
     return check_radius("r2", r2)
 
 

@@ -127,6 +127,18 @@ class Runner:
             self.escaped += int(bad.sum())
             s.remove(live[bad])
 
+    def source_counts(self):
+        """Per source: the particles it placed, those its rate and start made due by now, its count. A source
+        places a particle at the first of 50 random places clear of the others, else tries at the next check:
+        placed < due means its region stayed occupied."""
+        t = self.sysm.time
+        out = []
+        for k, src in enumerate(self.scene.sources):
+            due = 0 if t + 1e-15 < src["start"] else min(src["count"],
+                                                           int((t + 1e-15 - src["start"]) * src["rate"]) + 1)
+            out.append(dict(injected=int(self.n_src[k]), due=int(due), count=int(src["count"])))
+        return out
+
     def injected(self):
         return sum(self.n_src) if self.scene.sources else self.sysm.count
 
@@ -293,10 +305,15 @@ class Runner:
             close_progress_line()
         stats, lab = analyse(s, self.injected())
         E = s.energy()
+        sources = self.source_counts()
         summary = dict(scene=self.scene.name, stopped_by=reason, time_s=s.time, steps=s.step, dt=s.dt,
                        wall_time_s=time.perf_counter() - self.wall0, resumed_from_step=self.resumed_from,
                        neighbour_rebuilds=s.rebuilds,
-                       escaped=self.escaped, **stats, energy=E, selection=self.report)
+                       escaped=self.escaped, **stats, energy=E, selection=self.report, sources=sources)
+        for k, c in enumerate(sources):
+            if c["injected"] < c["due"]:
+                print(f"agglo: note: sources[{k}] placed {c['injected']} of the {c['due']} particles due by the end: "
+                      "its region stayed occupied (50 places tried at each check)", file=sys.stderr)
         with self._writing("summary.json") as p:
             write_json(p, summary)
         if self.scene.out_png:

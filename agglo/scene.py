@@ -41,8 +41,11 @@ Validation (one line naming the file, the key and the value; :class:`SceneError`
 - consistency: domain hi > lo; box walls hi > lo; wall normals and cylinder axes non-zero; no wall listed
   twice (the same side of the same plane, a box face on it, or the same cylinder); material names
   unique and defined; initial particles inside a non-periodic domain with their whole radius, clear of
-  every wall and of each other; source regions inside the domain and on the particle side of every
-  plane wall; sources starting before the stop; ``settled``/``injected`` only with a wall to settle on
+  every wall and of each other; source regions inside the domain (a sphere's radius inside each
+  non-periodic face) and on the particle side of every plane wall; sources starting before the stop;
+  plane walls (box faces) facing along no periodic axis, cylinders along a periodic axis or square to it
+  and then inside the domain along it, and every plane with the domain partly on its particle side (and,
+  with outflow, partly behind it); ``settled``/``injected`` only with a wall to settle on
   (and ``injected`` only with sources); a flow that varies along an axis (shear: its gradient axis;
   stagnation: its normal and tangential axes; cylinder: x and y) cannot be periodic along it (the flow
   is not periodic there); fluid keys that the chosen flow does not use are refused; the smallest radius
@@ -386,9 +389,10 @@ class Scene:
         if np.any(self.hi <= self.lo):
             self.err("domain.hi", f"{self.hi.tolist()} must exceed domain.lo {self.lo.tolist()} on every axis")
         per = dom.get("periodic", [False] * 3)
-        if not (isinstance(per, (list, tuple)) and len(per) == 3 and all(isinstance(p, bool) for p in per)):
+        if not (isinstance(per, (list, tuple, np.ndarray)) and len(per) == 3
+                and all(isinstance(p, (bool, np.bool_)) for p in per)):
             self.err("domain.periodic", f"{_short(per)} must be 3 booleans")
-        self.periodic = np.array(per)
+        self.periodic = np.array(per, bool)
         self.outflow = self.flag("domain.outflow", dom.get("outflow", True))
 
     def _parse_models(self, models):
@@ -500,9 +504,47 @@ class Scene:
                                    self.unit(f"{w}.axis", self.need(wl, "axis", w)),
                                    self.radius(f"{w}.radius", self.need(wl, "radius", w)))]
             self.refuse_a_wall_twice(k, t, rows, origin)
+            for row in rows:
+                self.wall_fits_the_domain(k, t, row)
             self.walls += rows
             self.wall_mats += [self.matof(w, wl)] * len(rows)
             origin += [(k, t)] * len(rows)
+
+    def wall_fits_the_domain(self, k, kind, row):
+        """A wall is consistent with the domain's periodicity and lies where particles can meet it:
+        - a plane (a box's face) normal to nothing periodic: across a periodic axis a particle leaving by one
+          face comes back behind the plane (a particle so wrapped was shot out at 36 km/s, exit 0);
+        - a cylinder along a periodic axis or square to it, and then within the domain along it (one that
+          crosses a periodic face has no image on the far side);
+        - a plane with some of the domain on its particle side, and, while particles leaving a face are
+          removed (domain.outflow), some of it behind (else no particle can reach it)."""
+        from . import walls as W
+        name = f"walls[{k}]"
+        this = "a face of this box" if kind == "box" else "the plane" if row[0] == W.PLANE else "the cylinder"
+        a, p = row[4:7], row[1:4]
+        for ax in np.nonzero(self.periodic)[0]:
+            xyz = "xyz"[ax]
+            if row[0] == W.PLANE and abs(a[ax]) > 1e-12:
+                self.err(name, f"{this} (normal {a.tolist()}) faces along the periodic axis {xyz}: a particle "
+                               f"leaving by one {xyz} face comes back behind it; make {xyz} non-periodic "
+                               "(domain.periodic) or turn the wall")
+            if row[0] == W.CYLINDER:
+                if 1e-12 < abs(a[ax]) < 1.0 - 1e-12:
+                    self.err(name, f"the cylinder's axis {a.tolist()} is tilted across the periodic axis {xyz}: "
+                                   f"it crosses the {xyz} faces, where it has no periodic image")
+                if abs(a[ax]) <= 1e-12 and (p[ax] - row[7] < self.lo[ax] or p[ax] + row[7] > self.hi[ax]):
+                    self.err(name, f"the cylinder (radius {row[7]:g} m about {xyz} = {p[ax]:g} m) crosses a face of "
+                                   f"the periodic axis {xyz} ({self.lo[ax]:g} .. {self.hi[ax]:g} m), where it has no "
+                                   "periodic image; keep it inside the domain along that axis")
+        if row[0] == W.PLANE:
+            corners = np.array([[(self.lo, self.hi)[(c >> i) & 1][i] for i in range(3)] for c in range(8)])
+            side = (corners - p) @ a
+            if side.max() <= 0.0:
+                self.err(name, f"the whole domain lies behind {this} (point {p.tolist()}, normal {a.tolist()}): "
+                               "the normal points to the particles' side")
+            if self.outflow and side.min() > 0.0:
+                self.err(name, f"{this} (point {p.tolist()}, normal {a.tolist()}) lies outside the domain, where "
+                               "no particle reaches it (particles leaving the domain are removed: domain.outflow)")
 
     def refuse_a_wall_twice(self, k, kind, rows, origin):
         """A plane (a box's face) or cylinder that coincides with one listed before (same side of the same
@@ -709,6 +751,12 @@ class Scene:
                                f"float64 (need radius >= 1e-9 of the largest coordinate); shift or shrink the domain")
         for k, s in enumerate(self.sources):
             rmax = source_radii(s["size"])[1]
+            for ax in np.nonzero(~self.periodic)[0]:     # whole spheres inside the domain, as initial particles
+                if s["lo"][ax] - rmax < self.lo[ax] or s["hi"][ax] + rmax > self.hi[ax]:
+                    self.err(f"sources[{k}].region", f"{s['lo'][ax]:g} .. {s['hi'][ax]:g} m on axis {'xyz'[ax]} puts "
+                                                     f"spheres of radius up to {rmax:g} m outside the domain "
+                                                     f"({self.lo[ax]:g} .. {self.hi[ax]:g} m; the axis is not "
+                                                     "periodic): keep the region that far inside")
             corners = np.array([[(s["lo"], s["hi"])[(c >> a) & 1][a] for a in range(3)] for c in range(8)])
             for wi, wg in enumerate(self.walls):
                 if wg[0] == PLANE and np.any(wall_gaps(wg, corners, rmax) < 0):

@@ -321,9 +321,6 @@ def check_state(m, st, step):
     counts, masses and counts of events; speeds at most the contact model's 1000 m/s and positions no farther
     outside the domain than that speed takes a particle in the time run. The kernel reads these arrays
     unchecked, so an index out of range would write outside them."""
-    from agglo.run import motion_invariant
-    from agglo.materials import magnitudes
-    from agglo.scene import SPEED_MAX
     N = len(m.r)
     for k in STATE:
         a = np.asarray(st[k])
@@ -357,8 +354,26 @@ def check_state(m, st, step):
     if np.any(members[heads] != st["nmem"][heads]) or not np.allclose(st["M"][heads], mass[heads], rtol=1e-9,
                                                                        atol=0.0):
         return "a body's member count or mass is not its members'"
-    free = heads[state[heads] == K.FREE]
-    spin = magnitudes(np.asarray(st["W"])[free]) * (2.0 * float(m.r.max()) * st["nmem"][free])
+    return motion_problem(m, st, step)
+
+
+MOTION = ("bid", "state", "W", "nmem", "X", "V", "x", "v")     # the arrays motion_problem reads
+
+
+def motion_problem(m, st, step):
+    """What is impossible about the motion in the arrays ``st`` of model ``m`` after ``step`` steps (text), or
+    None: a free body or a particle faster than the contact model's 1000 m/s, a free body spinning faster at
+    its surface, or a position farther outside the domain than that speed takes it. Checked for a
+    checkpoint (:func:`check_state`) and after every stretch of a run, which stops there: a run that went on
+    would write checkpoints that cannot be resumed."""
+    from agglo.run import motion_invariant
+    from agglo.materials import magnitudes
+    from agglo.scene import SPEED_MAX
+    N = len(m.r)
+    bid, state = np.asarray(st["bid"]), np.asarray(st["state"])
+    heads = np.nonzero(bid == np.arange(N))[0]
+    free = heads[state[heads] == kernels().FREE]
+    spin = magnitudes(np.asarray(st["W"])[free]) * (2.0 * float(m.r.max()) * np.asarray(st["nmem"])[free])
     bad = motion_invariant(np.asarray(st["X"])[free], np.asarray(st["V"])[free], m.scene.lo, m.scene.hi,
                            step * m.h, float(m.r.max()) * N)
     if bad:
@@ -397,6 +412,7 @@ class CriterionRun:
         self.ck_every = max(1, int(round(scene.checkpoint_every * ddt / self.model.h))) \
             if scene.checkpoint_every else 0
         self.frames, self.series = [], []
+        self.saved_step = None          # the step of the last checkpoint this run wrote
         self.last_print = 0.0
         self.report = dict(scene=scene.name, collisions="criterion", dt=self.model.h, dt_from=self.model.h_from,
                            flow=scene.flow, walls=len(scene.walls), sources=len(scene.sources),
@@ -442,6 +458,13 @@ class CriterionRun:
             t0 = time.perf_counter()
             m.advance(nxt - m.step)
             el = time.perf_counter() - t0
+            bad = motion_problem(m, {k: getattr(m, k) for k in MOTION}, m.step)
+            if bad:
+                from agglo.errors import InputError
+                raise InputError(f"{sc.src}: the run went unstable at step {m.step} ({bad}): a body force, speed or "
+                                 "time step too large for the contacts? " + (
+                                     f"the checkpoint of step {self.saved_step} is kept"
+                                     if self.saved_step is not None else "no checkpoint was written"))
             chunk = int(min(max(1, chunk * (2 if el < 0.25 else 0.5 if el > 1.0 else 1)), 1 << 20))
             if m.step % self.every == 0:
                 self._frame()
@@ -469,6 +492,7 @@ class CriterionRun:
         groups = dict(state=dict({k: getattr(m, k) for k in STATE}, _attrs=meta), **series)
         meta["checksum"] = checksum(groups)
         write_h5(self.checkpoint_path, groups)
+        self.saved_step = m.step
 
     def _refuse(self, msg):
         from agglo.errors import InputError
@@ -533,7 +557,7 @@ class CriterionRun:
         st, m = d["state"], self.model
         for k in STATE:
             getattr(m, k)[...] = st[k]
-        m.step = int(st["_attrs"]["step"])
+        m.step = self.saved_step = int(st["_attrs"]["step"])
         self.frames = [tuple(f) for f in json.loads(st["_attrs"]["frames"])]
         self.series = series_of(d)
 

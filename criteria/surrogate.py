@@ -327,10 +327,12 @@ def check_options(out, seeds, scenes, counts):
     if not SEED_RANGE[0] <= seeds <= SEED_RANGE[1]:
         raise InputError(f"--seeds {seeds} must be in [{SEED_RANGE[0]}, {SEED_RANGE[1]}] (a standard error needs "
                          "2 seeds)")
-    names = tuple(dict.fromkeys(s.strip() for s in scenes.split(",")))
-    for s in names:
+    names = tuple(s.strip() for s in scenes.split(","))
+    for k, s in enumerate(names):
         if s not in SCENES:
             raise InputError(f"--scenes: {s!r} is not a scene of the report ({', '.join(SCENES)})")
+        if s in names[:k]:
+            raise InputError(f"--scenes: {s!r} is given twice (as agglo study refuses an angle given twice)")
     for name, n in counts.items():
         if not COUNT_RANGE[0] <= n <= COUNT_RANGE[1]:
             raise InputError(f"--{name}-count {n} must be in [{COUNT_RANGE[0]}, {COUNT_RANGE[1]}] particles")

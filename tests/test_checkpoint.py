@@ -37,6 +37,18 @@ def coag_scene(folder, steps, **patch):
     return p
 
 
+def free_line():
+    """(x, y) of a line along z clear of every sphere of the coagulation example (by 0.1 um; the box is
+    periodic, so a wall there is a thin fibre along z: a plane wall would face along a periodic axis)."""
+    z = np.load(os.path.join(EXAMPLES, "coag_init.npz"))
+    L, x, r = float(z["L"]), z["x"], z["radius"]
+    g = (np.arange(64) + 0.5) * L / 64
+    best = max(((a, b) for a in g for b in g),
+               key=lambda p: np.min(np.hypot(*((x[:, :2] - p + L / 2) % L - L / 2).T) - r))
+    assert np.min(np.hypot(*((x[:, :2] - best + L / 2) % L - L / 2).T) - r) > 1e-7
+    return [float(best[0]), float(best[1])]
+
+
 @pytest.fixture(scope="module")
 def ckpt(tmp_path_factory):
     """A run stopped at step 2000 with its checkpoint; resumed later with a 3000-step scene."""
@@ -90,7 +102,8 @@ def test_checkpoint_of_the_previous_release_with_its_pair_slip_rows_resumes(ckpt
     (dict(models={"rolling": "spring", "break_at": "pulloff_force"}), "models.rolling"),
     (dict(domain={"lo": [0.0] * 3, "hi": [7e-5] * 3, "periodic": [True] * 3}), "domain.hi"),
     (dict(forces={"gravity": [0.0, 0.0, -9.81]}), "gravity"),
-    (dict(walls=[{"type": "plane", "point": [0.0, 0.0, -1e-3], "normal": [0.0, 0.0, 1.0]}]), "walls.rows"),
+    (dict(walls=[{"type": "cylinder", "point": [*free_line(), 0.0], "axis": [0.0, 0.0, 1.0], "radius": 1e-9}]),
+     "walls.rows"),
 ])
 def test_edited_scene_is_refused(ckpt, tmp_path, patch, named):
     path, out = fresh_copy(ckpt, tmp_path, **patch)

@@ -1,6 +1,7 @@
 """The command line as a user meets it: JSON keys, bad input, the demo."""
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -442,3 +443,22 @@ def test_no_signed_zero_in_results(tmp_path, capsys):
     assert "theta = 0.00 deg" in capsys.readouterr().out
     assert main(["study", "--angles", "-0.0,0", "--out", str(tmp_path / "s")]) == 2
     assert "an angle is given twice" in capsys.readouterr().err and not (tmp_path / "s").exists()
+
+
+def test_small_consistencies_of_study_report_and_collide(tmp_path, capsys):
+    """A study of one angle said V_CN 'stays' at its value 'at low angles'; report surrogate ran a scene given
+    twice where study refuses an angle given twice; collide(r2='fibre:-1') said 'is not a number';
+    domain.periodic as numpy booleans was refused."""
+    import agglo
+    from agglo.errors import InputError
+    from agglo.scene import Scene
+    assert main(["study", "--angles", "45", "--out", str(tmp_path / "s")]) == 0
+    out = capsys.readouterr().out
+    assert "stays" not in out and re.search(r"V_CN \d\.\d+ m/s at 45 deg", out), out
+    assert main(["report", "surrogate", "--scenes", "plate,plate", "--out", str(tmp_path / "r")]) == 2
+    assert "'plate' is given twice" in capsys.readouterr().err and not (tmp_path / "r").exists()
+    with pytest.raises(InputError, match="collide takes a radius in m or 'wall'; a fibre"):
+        agglo.collide(r2="fibre:-1")
+    d = {"scene": {"name": "p"}, "domain": {"lo": [0.0] * 3, "hi": [2e-5] * 3, "periodic": list(np.array([True] * 3))},
+         "particles": [{"positions": [[1e-5] * 3], "radius": 1e-6}], "stop": {"steps": 10}}
+    assert Scene(d, "p.toml").periodic.tolist() == [True] * 3

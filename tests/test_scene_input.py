@@ -48,6 +48,9 @@ def scene_with(*edits):
 DELETE = object()
 P0 = ("particles", 0)
 S0 = ("sources", 0)
+# no periodic axis (the source's region then kept a radius inside z too)
+CLOSED = ((("domain", "periodic"), [False, False, False]),
+          (S0 + ("region",), {"lo": [1e-5, 8e-5, 1e-5], "hi": [9e-5, 8e-5, 9e-5]}))
 W0, W1 = ("walls", 0), ("walls", 1)
 
 # (edits, the key the one-line message must name, a word of the reason)
@@ -134,14 +137,24 @@ CASES = [
      "-inf must be a finite number; the allowed range is [1e-09, 0.01] m"),
     ([(W0 + ("radius",), 1e-6)], "walls[0].radius", "not used by a plane"),
     ([(W0 + ("type",), "sphere")], "walls[0].type", "choose"),
+    ([(S0 + ("region",), {"lo": [1e-5, 1e-4, 0.0], "hi": [9e-5, 1e-4, 1e-4]})], "sources[0].region",
+     "on axis y puts spheres of radius up to 1e-06 m outside the domain"),
+    # walls that do not fit the domain (a wall across a periodic axis shot a particle out at 36 km/s, exit 0)
+    ([(("domain", "periodic"), [False, True, True])], "walls[0]", "faces along the periodic axis y"),
+    ([(W1 + ("axis",), [0.0, 0.6, 0.8])], "walls[1]", "tilted across the periodic axis z"),
+    ([(W1 + ("axis",), [1.0, 0.0, 0.0])], "walls[1]", "crosses a face of the periodic axis z"),
+    ([(W0 + ("point",), [0.0, -1e-5, 0.0])], "walls[0]", "lies outside the domain, where no particle reaches it"),
+    ([(W0 + ("point",), [0.0, 2e-4, 0.0])], "walls[0]", "the whole domain lies behind the plane"),
+    ([(W0 + ("type",), "box"), (W0 + ("lo",), [1e-5, 1e-5, 1e-5]), (W0 + ("hi",), [2e-5, 2e-5, 2e-5]),
+      (W0 + ("point",), DELETE), (W0 + ("normal",), DELETE)], "walls[0]", "a face of this box (normal [0.0, 0.0"),
     ([(("walls",), [BASE["walls"][0], dict(BASE["walls"][0], point=[4e-5, 1e-5, 3e-5])])], "walls[1]",
      "it is the same plane as walls[0]: a wall listed twice pushes twice"),
     ([(("walls",), [BASE["walls"][1], dict(BASE["walls"][1], point=[2e-5, 3e-5, 7e-5], axis=[0.0, 0.0, -2.0])])],
      "walls[1]", "it is the same cylinder as walls[0]"),
-    ([(("walls",), [BASE["walls"][0], {"type": "box", "lo": [0.0, 1e-5, 0.0], "hi": [1e-4, 2e-4, 1e-4]}])],
+    ([*CLOSED, (("walls",), [BASE["walls"][0], {"type": "box", "lo": [0.0, 1e-5, 0.0], "hi": [1e-4, 2e-4, 1e-4]}])],
      "walls[1]", "a face of this box is the same plane as walls[0]"),
-    ([(("walls",), [{"type": "box", "lo": [0.0] * 3, "hi": [1e-4] * 3}, {"type": "plane", "point": [1e-4, 0.0, 0.0],
-                                                                          "normal": [-1.0, 0.0, 0.0]}])],
+    ([*CLOSED, (("walls",), [{"type": "box", "lo": [0.0] * 3, "hi": [1e-4] * 3},
+                                            {"type": "plane", "point": [1e-4, 0.0, 0.0], "normal": [-1.0, 0.0, 0.0]}])],
      "walls[1]", "it is the same plane as a face of walls[0]"),
     ([(W0 + ("type",), DELETE)], "walls[0].type", "missing"),
     ([(("walls",), [{"type": "box", "lo": [1e-4] * 3, "hi": [0.0] * 3}])], "walls[0].hi", "must exceed"),
@@ -433,7 +446,7 @@ def test_extreme_values_give_no_warnings_and_one_refusal():
     """Values at the ends of float64 are taken or refused without numpy warnings (each printed more lines):
     a wall normal [0, 1e308, 1e308] has a direction; a source so slow that its later particles never enter is
     estimated; a stop time of 1e308 s is refused before the cost estimate."""
-    s = Scene(scene_with((W0 + ("normal",), [0.0, 1e308, 1e308])), SRC)
+    s = Scene(scene_with(*CLOSED, (W0 + ("normal",), [0.0, 1e308, 1e308])), SRC)     # (tilted along z)
     np.testing.assert_array_equal(s.walls[0][4:7], [0.0, 2 ** -0.5, 2 ** -0.5])
     s = Scene(scene_with((W0 + ("normal",), [0.0, 1e-300, 0.0])), SRC)
     np.testing.assert_array_equal(s.walls[0][4:7], [0.0, 1.0, 0.0])
@@ -454,7 +467,7 @@ def test_walls_that_only_look_alike_are_accepted():
                   [plane, dict(plane, normal=[0.0, 1.0, 1e-3])],
                   [cyl, dict(cyl, radius=6e-6)],
                   [cyl, dict(cyl, point=[2e-5, 4e-5, 0.0])]):
-        s = Scene(scene_with((("walls",), copy.deepcopy(walls))), SRC)
+        s = Scene(scene_with(*CLOSED, (("walls",), copy.deepcopy(walls))), SRC)     # (a tilt along z)
         assert len(s.walls) == 2
 
 

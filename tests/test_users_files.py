@@ -505,3 +505,60 @@ def test_a_link_replaced_by_a_write_lends_it_no_mode(tmp_path):
         os.umask(old)
     assert not os.path.islink(link) and (os.stat(link).st_mode & 0o777) == 0o644
     assert victim.read_text() == "theirs" and (os.stat(victim).st_mode & 0o777) == 0o640
+
+
+@pytest.mark.parametrize("model", ["dem", "criterion"])
+def test_a_run_driven_past_the_speed_limit_stops_and_its_checkpoint_resumes(tmp_path, capsys, model):
+    """A body force drives a particle past the contact model's 1000 m/s: the run went on (1933 m/s, exit 0)
+    and wrote checkpoints that --resume then refused. It now stops there in one line, keeping the checkpoint
+    written before, which --resume takes (and stops at the same place)."""
+    scene = tmp_path / "fast.toml"
+    scene.write_text('[scene]\nname = "fast"\ndt = 1e-9\n[domain]\nlo = [0.0, 0.0, 0.0]\nhi = [2e-5, 2e-5, 2e-5]\n'
+                     'periodic = [true, true, true]\n[forces]\ngravity = [1e8, 0.0, 0.0]\n[[particles]]\n'
+                     'positions = [[1e-5, 1e-5, 1e-5]]\nradius = 1e-6\nvelocity = [950.0, 0.0, 0.0]\n'
+                     '[output]\nevery = 100\ncheckpoint_every = 100\n[stop]\nsteps = 1000\n')
+    out = tmp_path / "o"
+    args = ["run", scene, "--out", out, "--quiet", "--collisions", model]
+    _refused(args, capsys, r"went unstable at step \d+ \(.*a particle moves at 10\d\d(\.\d+)? m/s, above the 1000 m/s "
+                           r".*the checkpoint of step \d+ is kept")
+    _refused(args + ["--resume"], capsys, r"went unstable at step \d+ .*above the 1000 m/s")
+
+
+def test_a_source_whose_region_stays_occupied_is_reported(tmp_path, capsys):
+    """A source placing its particles where a resting particle sits injected none of them, silently (exit 0,
+    nothing in the summary). The summary now counts each source's placed and due particles, and a note says
+    which source fell short."""
+    scene = tmp_path / "src.toml"
+    scene.write_text('[scene]\nname = "src"\n[domain]\nlo = [0.0, 0.0, 0.0]\nhi = [2e-5, 2e-5, 2e-5]\n'
+                     'periodic = [true, true, true]\n[[particles]]\npositions = [[1e-5, 1e-5, 1e-5]]\nradius = 1e-6\n'
+                     '[[sources]]\nregion = {lo = [1e-5, 1e-5, 1e-5], hi = [1e-5, 1e-5, 1e-5]}\nrate = 1e9\n'
+                     'count = 3\nsize = {dist = "mono", radius = 1e-6}\nvelocity = [0.0, 0.0, 0.0]\n'
+                     '[[sources]]\nregion = {lo = [2e-6, 2e-6, 2e-6], hi = [4e-6, 4e-6, 4e-6]}\nrate = 1e9\n'
+                     'count = 1\nsize = {dist = "mono", radius = 1e-7}\nvelocity = [0.0, 0.0, 0.0]\n'
+                     '[output]\nevery = 500\n[stop]\nsteps = 1000\n')
+    out = tmp_path / "o"
+    assert main([str(a) for a in ("run", scene, "--out", out, "--quiet")]) == 0
+    err = capsys.readouterr().err
+    assert "sources[0] placed 0 of the 3 particles due by the end: its region stayed occupied" in err, err
+    assert "sources[1]" not in err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["sources"] == [dict(injected=0, due=3, count=3), dict(injected=1, due=1, count=1)]
+
+
+def test_read_h5_names_a_file_it_cannot_read(tmp_path):
+    """agglo.output.read_h5 on a damaged, empty, truncated, missing or folder path, or on None, raised h5py's
+    or Python's own exception (OSError, KeyError, FileNotFoundError, IsADirectoryError, TypeError)."""
+    from agglo.errors import InputError
+    from agglo.output import read_h5, write_h5
+    good = tmp_path / "t.h5"
+    write_h5(good, {f"frame_{k:05d}": dict(x=np.random.default_rng(k).random((200, 3)), _attrs=dict(time=k))
+                    for k in range(20)})
+    assert len(read_h5(good)) == 20
+    data = good.read_bytes()
+    cases = {"truncated.h5": data[:len(data) // 2], "empty.h5": b"",
+             "zeroed.h5": data[:2000] + bytes(200) + data[2200:], "text.h5": b"not hdf5\n"}
+    for name, content in cases.items():
+        (tmp_path / name).write_bytes(content)
+    for path in [tmp_path / n for n in cases] + [tmp_path / "missing.h5", tmp_path, None]:
+        with pytest.raises(InputError):
+            read_h5(path)
