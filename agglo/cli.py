@@ -178,12 +178,12 @@ def cmd_run(a):
         if est > 3600:
             print(f"warning: the full DEM run of {a.scene} is estimated at {est / 3600:.3g} h on one core "
                   f"(--collisions criterion runs it with the fitted criterion)", file=sys.stderr, flush=True)
-    if not a.quiet:
+    if not a.quiet:                     # (with --json on stderr: stdout is the JSON alone)
         rep = r.report
         print(f"scene {rep['scene']}: dt = {rep['dt']:.3e} s ({rep['dt_from']}); models {rep['models']}; "
               f"pieces {', '.join(k for k, v in rep['pieces'].items() if v) or 'none'}; "
               f"flow {rep['flow']}; {rep['walls']} wall(s), {rep['sources']} source(s); stops {rep['stop']}",
-              flush=True)
+              flush=True, file=sys.stderr if a.json else sys.stdout)
     s = r.run()
     if a.json:
         print(json_text(s, other=str))
@@ -194,7 +194,7 @@ def cmd_run(a):
     from .output import outcome_phrase
     print(f"injected {s['particles_injected']}, {outcome_phrase(s)}, "
           f"escaped {s['escaped']}, contacts {s['contacts']}, mean coordination {s['mean_coordination']:.2f}")
-    print(f"energy closure error {E['closure_error']:.2e} (of max(KE0, body-force work)); "
+    print(f"energy closure error {E['closure_error']:.2e} (of max(KE0 + injected energy, |body-force work|)); "
           f"outputs in {os.path.abspath(a.out)}: frames.pvd, timeseries.h5, summary.json"
           + (", deposit.png" if sc.out_png else ""))
 
@@ -258,7 +258,7 @@ def cmd_study(a):
             ax.set_xlabel("impact angle theta (deg)")
             ax.set_ylabel("critical velocity (m/s)")
             ax.set_yscale("log")
-            ax.set_title("Reference pair: 2.5 um spheres, gamma = 15 mJ/m^2, e0 = 0.6")
+            ax.set_title("Reference pair: 2.5 um radius spheres,\ngamma = 15 mJ/m^2, e0 = 0.6", fontsize=10)
             ax.grid(alpha=0.3)
             ax.legend()
             fig.tight_layout()

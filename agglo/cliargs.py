@@ -15,7 +15,7 @@ import sys
 
 # flag (without '--') and what it is; attribute names replace '-' by '_' (xi-crit -> xi_crit)
 MATERIAL_FLAGS = (("E", "Young's modulus [Pa]"), ("nu", "Poisson ratio"), ("rho", "density [kg/m^3]"),
-                  ("gamma", "surface energy of one surface [J/m^2]"), ("e0", "nominal dry restitution"),
+                  ("gamma", "surface energy of one surface [J/m^2]"), ("e0", "nominal restitution of the damping law (the dry restitution without adhesion it gives, e_dry, is higher: 0.70 for 0.6)"),
                   ("mu", "sliding friction coefficient"), ("xi-crit", "critical rolling displacement [m]"))
 
 # body -> (flag prefix, flag suffix, title of its help group)

@@ -58,8 +58,10 @@ OWN_PART = re.compile(r"^\.(frame_\d{5}\.vtu|frames\.pvd|timeseries\.h5|checkpoi
 
 
 class Runner:
-    def __init__(self, scene, out, resume=False, progress=True, stream=sys.stderr):
-        self.scene, self.out, self.resume, self.progress, self.stream = scene, out, resume, progress, stream
+    def __init__(self, scene, out, resume=False, progress=True, stream=None):
+        # (stream: sys.stderr of the call, not of the import)
+        self.scene, self.out, self.resume, self.progress = scene, out, resume, progress
+        self.stream = stream or sys.stderr
         if resume:      # refuse a damaged checkpoint or an edited scene before compiling anything
             self._verified(self.checkpoint_path, scene.physics(scene.dt or scene.choose_dt()))
         self.sysm, self.report = scene.build()
@@ -414,8 +416,7 @@ class Runner:
                                    "the run cannot be resumed as it was written (start it again with --force)")
         self.saved_step = s.step
         self.series = series_of(d)
-        if self.progress:
-            self.stream.write(f"resumed from {path} at step {s.step} (t = {s.time:.4e} s)\n")
+        self.stream.write(f"resumed from {path} at step {s.step} (t = {s.time:.4e} s)\n")   # (--quiet too)
 
 
 def close_progress_line():

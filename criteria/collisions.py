@@ -392,8 +392,10 @@ class CriterionRun:
     another version or model, a checksum mismatch, another physics, or a state of the wrong shapes, and
     continues bit for bit."""
 
-    def __init__(self, scene, out, progress=True, stream=sys.stderr, always_stick=False, resume=False):
-        self.scene, self.out, self.progress, self.stream, self.resume = scene, out, progress, stream, resume
+    def __init__(self, scene, out, progress=True, stream=None, always_stick=False, resume=False):
+        # (stream: sys.stderr of the call, not of the import)
+        self.scene, self.out, self.progress, self.resume = scene, out, progress, resume
+        self.stream = stream or sys.stderr
         self.wall0 = time.perf_counter()
         self.model = CriterionModel(scene, always_stick=always_stick)
         ddt = dem_dt(scene)
@@ -560,6 +562,7 @@ class CriterionRun:
         m.step = self.saved_step = int(st["_attrs"]["step"])
         self.frames = [tuple(f) for f in json.loads(st["_attrs"]["frames"])]
         self.series = series_of(d)
+        self.stream.write(f"resumed from {self.checkpoint_path} at step {m.step} (t = {m.time:.4e} s)\n")
 
     def _print(self, force=False):
         if not self.progress:
@@ -646,7 +649,7 @@ def run_cli(scene, args):
               f"{rep['dt_from']}); flow {rep['flow']}; {rep['walls']} wall(s), {rep['sources']} source(s), "
               f"{rep['capacity']} particles" + (f"; not used: {', '.join(rep['ignored'])}" if rep['ignored'] else "")
               + (f"; not represented (the default DEM's fit is used): {', '.join(rep['not_represented'])}"
-                 if rep['not_represented'] else ""), flush=True)
+                 if rep['not_represented'] else ""), flush=True, file=sys.stderr if args.json else sys.stdout)
     s = r.run()
     if args.json:
         print(json_text(s, other=str))

@@ -462,3 +462,20 @@ def test_small_consistencies_of_study_report_and_collide(tmp_path, capsys):
     d = {"scene": {"name": "p"}, "domain": {"lo": [0.0] * 3, "hi": [2e-5] * 3, "periodic": list(np.array([True] * 3))},
          "particles": [{"positions": [[1e-5] * 3], "radius": 1e-6}], "stop": {"steps": 10}}
     assert Scene(d, "p.toml").periodic.tolist() == [True] * 3
+
+
+@pytest.mark.parametrize("model", ["dem", "criterion"])
+def test_run_json_is_json_alone_and_resume_says_so_when_quiet(tmp_path, capsys, model):
+    """`agglo run --json` printed its selection line on stdout before the JSON (json.load failed) unless
+    --quiet was given; --resume with --quiet did not say where it went on from."""
+    scene = tmp_path / "s.toml"
+    scene.write_text('[scene]\nname = "s"\ndt = 1e-9\n[domain]\nlo = [0.0, 0.0, 0.0]\nhi = [2e-5, 2e-5, 2e-5]\n'
+                     'periodic = [true, true, true]\n[[particles]]\npositions = [[1e-5, 1e-5, 1e-5]]\nradius = 1e-6\n'
+                     'velocity = [0.1, 0.0, 0.0]\n[output]\nevery = 100\ncheckpoint_every = 100\n[stop]\nsteps = 300\n')
+    out = str(tmp_path / "o")
+    assert main(["run", str(scene), "--out", out, "--json", "--collisions", model]) == 0
+    got = capsys.readouterr()
+    assert json.loads(got.out)["steps"] > 0 and "scene s:" in got.err
+    assert main(["run", str(scene), "--out", out, "--resume", "--quiet", "--json", "--collisions", model]) == 0
+    got = capsys.readouterr()
+    assert json.loads(got.out)["steps"] > 0 and "resumed from" in got.err, got.err

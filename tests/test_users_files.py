@@ -3,6 +3,7 @@ among a user's files, and inputs that ended in a traceback. Each is refused in o
 user's files unchanged and nothing created."""
 import json
 import os
+import re
 
 import numpy as np
 import pytest
@@ -521,7 +522,10 @@ def test_a_run_driven_past_the_speed_limit_stops_and_its_checkpoint_resumes(tmp_
     args = ["run", scene, "--out", out, "--quiet", "--collisions", model]
     _refused(args, capsys, r"went unstable at step \d+ \(.*a particle moves at 10\d\d(\.\d+)? m/s, above the 1000 m/s "
                            r".*the checkpoint of step \d+ is kept")
-    _refused(args + ["--resume"], capsys, r"went unstable at step \d+ .*above the 1000 m/s")
+    assert main([str(a) for a in args + ["--resume"]]) == 2      # it resumes (and says so), then stops again
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and err[0].startswith("resumed from") and re.search(r"went unstable at step \d+ .*above the "
+                                                                               "1000 m/s", err[1]), err
 
 
 def test_a_source_whose_region_stays_occupied_is_reported(tmp_path, capsys):
