@@ -395,8 +395,8 @@ def _terminated(signum, frame):
     raise Terminated
 
 
-# a write the machine refused (a full disk or quota, a read-only or unwritable place, a name or file too
-# long): one line, exit 2, whatever command met it
+# what the machine refused (a write to a full disk or quota, a read-only or unwritable place, a file it may
+# not read, a name or file too long): one line naming the file, exit 2, whatever command met it
 WRITE_FAILURES = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.ENAMETOOLONG,
                   errno.EFBIG}
 
@@ -431,7 +431,7 @@ def main(argv=None):
             raise
         if "agglo.run" in sys.modules:
             sys.modules["agglo.run"].close_progress_line()
-        sys.stderr.write(f"agglo: error: cannot write {e.filename or 'a file'}: {e.strerror}\n")
+        sys.stderr.write(f"agglo: error: {e.filename or 'a file'}: {e.strerror}\n")
         return 2
     finally:
         if main_thread:

@@ -364,17 +364,11 @@ def test_import_takes_only_the_complete_last_run_of_the_deck_exported_there(tmp_
 
 
 def _without_last_column(text):
-    """A dump with its last column (omegaz) left out of every frame."""
-    out, left = [], 0
+    """A dump with its last column (omegaz) left out of every frame: of the ATOMS header and the atom rows."""
+    out, atoms = [], False
     for ln in text.split("\n"):
-        if ln.startswith("ITEM: ATOMS"):
-            out.append(ln.rsplit(" ", 1)[0])
-            left = -1
-        elif left == -1 and ln and not ln.startswith("ITEM:"):
-            out.append(ln.rsplit(" ", 1)[0])
-        else:
-            left = 0 if ln.startswith("ITEM:") else left
-            out.append(ln)
+        atoms = ln.startswith("ITEM: ATOMS") or (atoms and not ln.startswith("ITEM:"))
+        out.append(ln.rsplit(" ", 1)[0] if atoms and ln else ln)
     return "\n".join(out)
 
 

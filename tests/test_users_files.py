@@ -453,7 +453,7 @@ def test_a_write_the_machine_refuses_is_one_line_in_any_command(tmp_path, capsys
     scene.write_text('[scene]\nname = "s"\ndt = 1e-9\n[domain]\nlo = [0, 0, 0]\nhi = [2e-5, 2e-5, 2e-5]\n'
                      '[[particles]]\npositions = [[1e-5, 1e-5, 1e-5]]\nradius = 1e-6\n[stop]\nsteps = 10\n')
     _refused(["export", "lammps", scene, "--out", tmp_path / "L"], capsys,
-             r"cannot write .*in.agglo: No space left on device")
+             r"in.agglo: No space left on device")
 
 
 def test_the_caches_of_a_user_who_cannot_write_home_or_the_package(tmp_path, monkeypatch):
