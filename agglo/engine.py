@@ -27,7 +27,7 @@ from .contact.wrench import NW as NMECH, W_ND, W_NEL, W_QD, W_QS, W_RD, W_RS, W_
 from .errors import check_range, check_whole, real_array
 from .fluid import FLOWS
 from .jit import load_numba
-from .materials import M_E, M_GAMMA, M_NU, RANGES, magnitudes, material_table
+from .materials import M_E, M_GAMMA, M_NU, RANGES, material_table, too_fast
 from .partition import PB, carry_rows, cell_counts, match_pairs, pair_list, particle_pairs
 from .reorder import renumber
 from .state import (NREL, NSLIP, NTOT, TOT_HYST, TOT_IN, TOT_OUT, TOT_ROLL, TOT_SLIDE, TOT_SPRING, TOT_STIFF,
@@ -277,10 +277,9 @@ class System:
             numba.set_num_threads(threads)
         if not (np.isfinite(self.x).all() and np.isfinite(self.v).all() and np.isfinite(self.w).all()):
             raise RuntimeError("positions or velocities became NaN or inf")    # (agglo.run: one line, the step)
-        vmax = float(magnitudes(self.v[self.alive]).max()) if self.alive.any() else 0.0
-        if vmax > RANGES["speed"][1]:      # past the contact model's range: stopped here, not only on resume
-            raise RuntimeError(f"a particle moves at {vmax:.6g} m/s, above the {RANGES['speed'][1]:g} m/s the contact "
-                               "model takes")
+        fast = too_fast(self.v[self.alive])     # past the contact model's range: stopped here, not only on resume
+        if fast:
+            raise RuntimeError(fast)
 
     def _run(self, nsteps, most):
         done = 0

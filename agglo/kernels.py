@@ -42,8 +42,14 @@ class TemplateError(ValueError):
     """A template's declared names and the generator's bindings disagree."""
 
 
+def cache_root():
+    """Where agglo caches (kernels, the OpenFOAM plugin): ``$AGGLO_CACHE_DIR``, default ``~/.cache/agglo``."""
+    return pathlib.Path(os.environ.get("AGGLO_CACHE_DIR") or pathlib.Path.home() / ".cache" / "agglo")
+
+
 def cache_dir():
-    d = pathlib.Path(os.environ.get("AGGLO_CACHE_DIR", pathlib.Path.home() / ".cache" / "agglo"))
+    """:func:`cache_root`, made and found writable, else :func:`private_temp_folder` (a read-only home)."""
+    d = cache_root()
     try:
         d.mkdir(parents=True, exist_ok=True)
         probe = d / ".w"

@@ -137,6 +137,14 @@ def magnitudes(v):
     return big * np.linalg.norm(v / np.where(big > 0, big, 1.0)[:, None], axis=1)
 
 
+def too_fast(v):
+    """The text saying that the fastest of the velocities v (n, 3) is above the contact model's largest speed
+    (RANGES['speed']), or None. One check for a running system (agglo.engine) and a checkpoint (agglo.run)."""
+    vmax = float(magnitudes(v).max()) if len(v) else 0.0
+    top = RANGES["speed"][1]
+    return f"a particle moves at {vmax:.6g} m/s, above the {top:g} m/s the contact model takes" if vmax > top else None
+
+
 def check_speed(name, v):
     """An impact speed in ``RANGES['speed']``."""
     return check_quantity("speed", name, v)

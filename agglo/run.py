@@ -38,7 +38,7 @@ import numpy as np
 from .engine import VIEWS
 from .errors import InputError
 from .io import check_new_or_own, folder_lock, write_json
-from .materials import RANGES, magnitudes
+from .materials import RANGES, magnitudes, too_fast
 from .output import plots, read_h5, write_h5, write_pvd, write_vtu
 from .scene import SPEED_MAX, draw_radius
 from .state import CHECKPOINT_FIELDS, Particles, Tallies
@@ -518,9 +518,9 @@ def motion_invariant(x, v, lo, hi, time, rmax):
     """What is impossible about particles at x (n, 3) with velocities v after ``time`` s in the domain [lo, hi]
     (text), or None: a speed above the contact model's SPEED_MAX, or a position farther outside the domain
     than SPEED_MAX takes a particle in ``time`` (each starts inside it; rmax: the largest radius)."""
-    vmax = float(magnitudes(v).max()) if len(v) else 0.0
-    if vmax > SPEED_MAX:
-        return f"a particle moves at {vmax:.6g} m/s, above the {SPEED_MAX:g} m/s the contact model takes"
+    fast = too_fast(v)
+    if fast:
+        return fast
     reach = SPEED_MAX * time + 2.0 * rmax
     if len(x) and np.any((x < lo - reach) | (x > hi + reach)):
         return f"a particle lies farther outside the domain than {SPEED_MAX:g} m/s for {time:.3g} s takes it"

@@ -54,7 +54,8 @@ def _criterion_header():
 
 
 def cache_dir():
-    return os.environ.get("AGGLO_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "agglo")
+    from agglo.kernels import cache_root
+    return str(cache_root())
 
 
 def source_files(root=SRC):
