@@ -8,7 +8,8 @@ so the late touch inside a fixed step is a timing error, not created energy. For
 pair into per-pair buffers, then each particle gathers its own: no scatter, no race. Both loops run over
 fixed blocks (prange over blocks) and every sum is taken in block order, so the result is the same for
 any thread count. Two passes per step: pairs, then particles (gather, closing half kick, and the next
-step's opening half kick and drift); see templates/many.py.
+step's opening half kick and drift); see templates/contacts.py (the pair pass, which depends on the
+contact models alone) and templates/many.py (the particle pass and the step loop, with the scene's pieces).
 
 Energy: the kick-drift-kick work of every mechanism (both half kicks, as in the pair engine) and of the
 body forces is accumulated; with the slip dissipation, the energy left at bond breaks and the stiffness
@@ -30,12 +31,16 @@ from .jit import load_numba
 from .materials import M_E, M_GAMMA, M_NU, RANGES, material_table, too_fast
 from .partition import PB, carry_rows, cell_counts, match_pairs, pair_list, particle_pairs
 from .reorder import renumber
-from .state import (NREL, NSLIP, NTOT, TOT_HYST, TOT_IN, TOT_OUT, TOT_ROLL, TOT_SLIDE, TOT_SPRING, TOT_STIFF,
-                    TOT_TWIST, TRAV_REBUILD, W_BODY, Field, Pairs, Particles, Tallies, Walls)
+from .state import (NREL, NRULE, NSLIP, NTOT, RULE_BREAK_OVERLAP, RULE_DAMP_FACTOR, RULE_REGION_WALLS, TOT_HYST,
+                    TOT_IN, TOT_OUT, TOT_ROLL, TOT_SLIDE, TOT_SPRING, TOT_STIFF, TOT_TWIST, TRAV_REBUILD, W_BODY, Field,
+                    Pairs, Particles, Tallies, Walls)
 from .threads import ThreadChooser
 from .walls import REGION_WALL_MODES, lammps_region_wall
 
 
+# the functions of the contact passes (agglo/templates/contacts.py) that the step (templates/many.py) calls
+CONTACT_PASSES = ("add_pair_pass", "boundary_velocity", "evaluate", "form_contact", "kick_drift", "max_displacement2",
+                  "pair_pass", "pair_power", "wrap")
 SERIAL_BELOW = 4000     # live particles below which one thread is faster than two (measured here: 3000 vs 6000)
 
 
@@ -58,10 +63,11 @@ class System:
                  sel=None, flow=None, flow_params=(), grid=None, gravity=None, gas=None, brownian=False,
                  finite_re=False, break_at="overlap", damping_mass="effective", region_walls="agglo", dt=1e-9,
                  skin=None, seed=0, renumber=False):
-        from .contact import DEFAULT_SELECTION
-        from .kernels import generate
-        if region_walls not in REGION_WALL_MODES:
-            raise ValueError(f"region_walls {region_walls!r} is not one of {', '.join(REGION_WALL_MODES)}")
+        from .contact import BREAK_MODES, DAMPING_MASS, DEFAULT_SELECTION
+        for key, val, allowed in (("region_walls", region_walls, REGION_WALL_MODES), ("break_at", break_at, BREAK_MODES),
+                                  ("damping_mass", damping_mass, DAMPING_MASS)):
+            if val not in allowed:
+                raise ValueError(f"{key} {val!r} is not one of {', '.join(allowed)}")
         lo, hi = check_box(box_lo, box_hi, periodic)
         check_whole("System: capacity", capacity)
         dt = check_range("System: dt", dt, 0.0, None, unit="s")
@@ -74,13 +80,14 @@ class System:
         self.pieces = dict(walls=len(wgeom) > 0, gravity=gravity is not None, drag=flow is not None,
                            brownian=bool(brownian), finite_re=bool(finite_re and flow is not None),
                            lammps_region_walls=region_walls == "lammps2025" and any(map(lammps_region_wall, wgeom)))
-        self.kernel = generate(
-            "many", self.sel, functions={"flow": FLOWS[flow or "uniform"]}, inline=True,
-            HAS_WALLS=self.pieces["walls"], HAS_GRAVITY=self.pieces["gravity"], HAS_DRAG=self.pieces["drag"],
-            HAS_BROWNIAN=self.pieces["brownian"], FINITE_RE=self.pieces["finite_re"],
-            HAS_BODY=self.pieces["gravity"] or self.pieces["drag"] or self.pieces["brownian"],
-            LAMMPS_REGION_WALLS=self.pieces["lammps_region_walls"],
-            BREAK_OVERLAP=break_at == "overlap", DAMP_FACTOR=math.sqrt(2.0) if damping_mass == "particle" else 1.0)
+        self.contact_kernel, self.kernel = step_kernels(
+            self.sel, flow, HAS_WALLS=self.pieces["walls"], HAS_GRAVITY=self.pieces["gravity"],
+            HAS_DRAG=self.pieces["drag"], HAS_BROWNIAN=self.pieces["brownian"], FINITE_RE=self.pieces["finite_re"],
+            HAS_BODY=self.pieces["gravity"] or self.pieces["drag"] or self.pieces["brownian"])
+        rules = np.zeros(NRULE)
+        rules[RULE_BREAK_OVERLAP] = break_at == "overlap"
+        rules[RULE_DAMP_FACTOR] = math.sqrt(2.0) if damping_mass == "particle" else 1.0
+        rules[RULE_REGION_WALLS] = self.pieces["lammps_region_walls"]
         self.flow = flow
         self.field = Field(
             mp=material_table(materials), lo=lo, Lb=hi - lo, periodic=np.asarray(periodic, dtype=np.bool_),
@@ -88,7 +95,7 @@ class System:
             fp=np.array(flow_params, dtype=np.float64).reshape(-1) if flow else np.zeros(3),
             grid=np.asarray(grid, dtype=np.float64) if grid is not None else np.zeros((2, 2, 2, 3)),
             gas=np.asarray(gas if gas is not None else (1.81e-5, 66e-9, 1.2, 293.15), float),  # GAS_MU .. GAS_T
-            seed=int(seed))
+            seed=int(seed), rules=rules)
         self.dt = float(dt)
         self.skin = skin
         N, NWl = self.N, len(wgeom)
@@ -305,7 +312,7 @@ class System:
         k.add_pair_pass(tp, self.work, self.totals, 0.0)
         self.F[:], self.T[:], self.busy[:] = 0.0, 0.0, False
         k.particle_pass(self.particles, self.pair_list, self.wall_contacts, self.dbuf, self.busy, self.field,
-                        self.step, self.dt, False, False, 0)
+                        self.step, self.dt, False, 0)
 
     # ------------------------------------------------------------------ diagnostics
     def live_by_id(self):
@@ -355,6 +362,21 @@ class System:
                     energy_in_injected=float(t[TOT_IN]), energy_out_removed=float(t[TOT_OUT]),
                     conservative_work=float(W[W_NEL] + W[W_TS] + W[W_RS] + W[W_QS]),
                     closure_error=float(closure / scale), closure_error_J=float(closure))
+
+
+def step_functions(contacts, flow=None):
+    """What the step's template (templates/many.py) binds besides its constants: the flow (by name; the
+    uniform stub when there is none) and the contact passes of module ``contacts``."""
+    return {"flow": FLOWS[flow or "uniform"], **{f: getattr(contacts, f) for f in CONTACT_PASSES}}
+
+
+def step_kernels(sel, flow=None, **pieces):
+    """The two kernel modules of a scene (agglo.kernels.generate): the contact passes of the contact models
+    ``sel`` (templates/contacts.py, the law inlined), shared by every scene with those models, and the step of
+    the scene's ``pieces`` (HAS_WALLS ... FINITE_RE; templates/many.py), which calls them. Returns both."""
+    from .kernels import generate
+    contacts = generate("contacts", sel, inline=True)
+    return contacts, generate("many", sel, functions=step_functions(contacts, flow), inline=True, law=False, **pieces)
 
 
 def check_box(lo, hi, periodic):

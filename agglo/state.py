@@ -24,7 +24,10 @@ Tallies: work (NMECH + 1) the kick-drift-kick work by mechanism (agglo.contact.w
     bool: F or T of the particle is not zero (set by kick_drift, kept by particle_pass; not a state).
 Field: mp (NMAT, NM) the material table (agglo.materials M_*); lo Lb (3) box corner and edges; periodic
     (3) bool; gvec (3) gravity; fp, grid the flow's parameters and grid; gas (4) GAS_MU GAS_MFP GAS_RHO
-    GAS_T; seed int (Brownian forces).
+    GAS_T; seed int (Brownian forces); rules (NRULE) what a contact is formed with beside its materials:
+    RULE_BREAK_OVERLAP 1 (the bond breaks at -delta_C) or 0 (at the force minimum), RULE_DAMP_FACTOR the
+    damping-mass factor (1, or sqrt 2 for damping_mass = "particle"), RULE_REGION_WALLS 1 when the walls
+    LAMMPS takes as regions let go at zero overlap (region_walls = "lammps2025"), else 0.
 """
 from collections import namedtuple
 
@@ -34,7 +37,7 @@ Particles = namedtuple("Particles", "x v w F T fb r invm invI mat alive xref")
 Pairs = namedtuple("Pairs", "ij h p g n f ti tj rel bond part start idx sgn own")
 Walls = namedtuple("Walls", "geom mat h p g n rel slip part")
 Tallies = namedtuple("Tallies", "work totals trav dbuf busy")
-Field = namedtuple("Field", "mp lo Lb periodic gvec fp grid gas seed")
+Field = namedtuple("Field", "mp lo Lb periodic gvec fp grid gas seed rules")
 
 # released energy of a contact at a break: JKR hysteresis, springs
 R_HYST, R_SPRING = 0, 1
@@ -52,6 +55,9 @@ W_BODY = NMECH
 TRAV_BOUND, TRAV_REBUILD = 0, 1
 # gas properties
 GAS_MU, GAS_MFP, GAS_RHO, GAS_T = range(4)
+# the field's contact rules (values read when a contact forms, not kernel constants)
+RULE_BREAK_OVERLAP, RULE_DAMP_FACTOR, RULE_REGION_WALLS = range(3)
+NRULE = 3
 
 # the arrays of the state that a checkpoint holds (not scratch, not derived), by System attribute
 # (agglo.engine.System) and container field

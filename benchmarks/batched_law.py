@@ -300,7 +300,7 @@ def main():
     rel = float(np.max(np.abs(ref - out) / np.maximum(np.abs(ref), 1e-300)))
     # 4. the whole law
     h0, g0 = C.h.copy(), C.g.copy()
-    whole = whole_one_by_one(s.kernel.law)
+    whole = whole_one_by_one(s.contact_kernel.law)
     whole(bq, C.p, C.h, C.g, delta, nrm, vn, vs, wr, s.dt, 1)
     Y = np.zeros((NOUT + 5, n))
     whole_in_lanes(X, Y, s.dt, 1)

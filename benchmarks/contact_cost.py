@@ -32,7 +32,7 @@ S = int(sys.argv[1]) if len(sys.argv) > 1 else 3000
 N = int(sys.argv[2]) if len(sys.argv) > 2 else 2_000_000
 
 s = built_after("dense20k", S)
-k = s.kernel
+k = s.contact_kernel           # the contact passes, with the law inlined (agglo/templates/contacts.py)
 C = s.pair_list
 q = int(np.flatnonzero(C.bond)[0])
 p, h, g = C.p[q].copy(), C.h[q].copy(), C.g[q].copy()

@@ -71,7 +71,7 @@ def main():
     busy = ((P.F != 0.0) | (P.T != 0.0)).any(1)      # as kick_drift sets it
 
     def run_pass():
-        k.particle_pass(P, C, W, dbuf, busy, E, s.step, dt, True, True, 2)
+        k.particle_pass(P, C, W, dbuf, busy, E, s.step, dt, True, 2)
 
     def run_floor():
         floor_pass(P.x, P.v, P.w, P.F, P.T, P.invm, P.invI, P.alive, E.lo, E.Lb, E.periodic, dt, dt, dbuf)

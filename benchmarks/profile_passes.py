@@ -51,7 +51,7 @@ def drive(s, steps):
             k.add_pair_pass(tp, s.work, s.totals, s.dt)
             t2 = time.perf_counter()
             wp, vmax2 = k.particle_pass(s.particles, s.pair_list, s.wall_contacts, s.dbuf, s.busy, s.field, s.step,
-                                        s.dt, True, not last, pw)
+                                        s.dt, not last, pw)
             t3 = time.perf_counter()
             s.work[:] += wp * 0.25 * s.dt
             t["check"] += t1 - t0

@@ -58,10 +58,34 @@ def test_system_add_refuses_each_bad_value(kw, needle):
     (dict(dt=math.nan), "dt = nan must be a finite number"),
     (dict(materials=[]), "no materials"),
     (dict(capacity=2.5), r"capacity = 2.5 is not a whole number in \[0, inf\)"),
+    (dict(break_at="force"), "break_at 'force' is not one of overlap, pulloff_force"),   # was the force minimum
+    (dict(damping_mass="total"), "damping_mass 'total' is not one of effective, particle"),   # was "effective"
+    (dict(region_walls="lammps"), "region_walls 'lammps' is not one of agglo, lammps2025"),
 ])
 def test_system_refuses_a_bad_box_step_or_material_list(kw, needle):
     with pytest.raises(ValueError, match=needle):
         system(**kw)
+
+
+def test_contact_rules_are_values_of_one_kernel_and_the_contact_passes_are_shared():
+    """Where a bond breaks, the damping mass and region_walls change values read when a contact forms (the
+    field's rules), not the kernels; a scene with other pieces (a wall) has a step of its own and the same
+    contact passes, which depend on the contact models alone. (No kernel is compiled here.)"""
+    from agglo.state import RULE_BREAK_OVERLAP, RULE_DAMP_FACTOR, RULE_REGION_WALLS
+    from agglo.walls import cylinder
+    a = system()
+    b = system(break_at="pulloff_force", damping_mass="particle")
+    assert a.kernel is b.kernel and a.contact_kernel is b.contact_kernel
+    assert list(a.field.rules) == [1.0, 1.0, 0.0] and b.field.rules[RULE_BREAK_OVERLAP] == 0.0
+    assert b.field.rules[RULE_DAMP_FACTOR] == math.sqrt(2.0)
+    walls = [cylinder([0, 0, 0], [0, 0, 1], 5e-6)]
+    c = system(walls=walls, wall_materials=[0])
+    d = system(walls=walls, wall_materials=[0], region_walls="lammps2025")
+    assert c.kernel is d.kernel and c.kernel is not a.kernel and c.contact_kernel is a.contact_kernel
+    assert c.field.rules[RULE_REGION_WALLS] == 0.0 and d.field.rules[RULE_REGION_WALLS] == 1.0
+    from agglo.contact import DEFAULT_SELECTION
+    other = system(sel=dict(DEFAULT_SELECTION, rolling="none"))
+    assert other.contact_kernel is not a.contact_kernel
 
 
 def test_system_run_and_remove_refuse_bad_counts_and_an_empty_system_keeps_time():

@@ -7,11 +7,9 @@ import pytest
 
 from agglo.contact import DEFAULT_SELECTION
 from agglo.contact import layout as L
-from agglo.fluid import FLOWS
 from agglo.kernels import _PKG, TemplateError, kernel_key, kernel_sources, module_source, template_text
 
-MANY = dict(HAS_WALLS=True, HAS_GRAVITY=False, HAS_DRAG=True, HAS_BROWNIAN=False, FINITE_RE=False, HAS_BODY=True,
-            BREAK_OVERLAP=True, DAMP_FACTOR=1.0, LAMMPS_REGION_WALLS=False)
+MANY = dict(HAS_WALLS=True, HAS_GRAVITY=False, HAS_DRAG=True, HAS_BROWNIAN=False, FINITE_RE=False, HAS_BODY=True)
 
 
 def plant(tmp_path, text):
@@ -36,24 +34,40 @@ def test_a_planted_template_is_checked(tmp_path):
         template_text("bad", {"K", "law", "HAS_X"}, plant(tmp_path, GOOD))
 
 
+def step_functions():
+    """The step's bindings (agglo.engine.step_functions) with the contact passes of the default models."""
+    from agglo.engine import step_functions
+    from agglo.kernels import generate
+    return step_functions(generate("contacts", DEFAULT_SELECTION, inline=True))
+
+
+def many_source(**kw):
+    return module_source("many", DEFAULT_SELECTION, MANY, step_functions(), inline=True, law=False, **kw)
+
+
 def test_the_shipped_templates_pass_and_a_missing_binding_is_refused():
-    src = module_source("many", DEFAULT_SELECTION, MANY, {"flow": FLOWS["uniform"]})
+    src = many_source()
     assert "from BOUND_BY_GENERATOR" not in src and "def advance(" in src
+    assert "def law(" not in src and "def pair_pass(" not in src        # the contact passes are imported
+    contacts = module_source("contacts", DEFAULT_SELECTION, {}, inline=True)
+    assert "def law(" in contacts and "def pair_pass(" in contacts and "HAS_WALLS" not in contacts
     module_source("pair", DEFAULT_SELECTION, dict(IS_WALL=False))
     with pytest.raises(TemplateError, match="HAS_WALLS, which the generator does not bind"):
         module_source("many", DEFAULT_SELECTION, {k: v for k, v in MANY.items() if k != "HAS_WALLS"},
-                      {"flow": FLOWS["uniform"]})
+                      step_functions(), law=False)
+    with pytest.raises(TemplateError, match="does not declare law"):       # the step has no law of its own
+        module_source("many", DEFAULT_SELECTION, MANY, step_functions())
 
 
 def test_the_many_body_kernel_alone_binds_inlined_copies_of_the_large_helpers():
-    """The many-body kernel binds agglo.jit.inlined copies of the large slot functions and of the law; the
-    pair kernel calls them; numba splices a copy's body into its caller and leaves the helper itself a call
+    """The many-body kernel's contact passes bind agglo.jit.inlined copies of the large slot functions and of
+    the law; the pair kernel calls them; numba splices a copy's body into its caller and leaves the helper itself a call
     (its typed IR shows the call)."""
     import numpy as np
 
     from agglo.contact.jkr import normal_jkr
     from agglo.jit import inlined, njit
-    many = module_source("many", DEFAULT_SELECTION, MANY, {"flow": FLOWS["uniform"]}, inline=True)
+    many = module_source("contacts", DEFAULT_SELECTION, {}, inline=True)
     for line in ("normal = inlined(normal_jkr)", "sliding = inlined(sliding_spring)",
                  "rolling = inlined(rolling_spring)", "law = inlined(law)"):
         assert line in many
@@ -86,19 +100,20 @@ def test_each_function_gets_its_own_inlined_copy_even_after_the_last_is_freed():
     gc.collect()
     assert original() is not None and copy() == 7
     from agglo.kernels import generate
-    one = generate("many", DEFAULT_SELECTION, {"flow": FLOWS["uniform"]}, inline=True, **MANY)
-    other = generate("many", dict(DEFAULT_SELECTION, rolling="none"), {"flow": FLOWS["uniform"]}, inline=True,
-                     **MANY)
+    one = generate("contacts", DEFAULT_SELECTION, inline=True)
+    other = generate("contacts", dict(DEFAULT_SELECTION, rolling="none"), inline=True)
     assert one.evaluate.__globals__ is vars(one) and other.evaluate.__globals__ is vars(other)
 
 
 def test_cache_key_covers_only_the_kernel_sources(tmp_path):
-    src = module_source("many", DEFAULT_SELECTION, MANY, {"flow": FLOWS["uniform"]})
+    src = module_source("contacts", DEFAULT_SELECTION, {}, inline=True)
+    many = many_source()
     root = tmp_path / "agglo"
     shutil.copytree(_PKG, root, ignore=shutil.ignore_patterns("__pycache__"))
     names = {f.relative_to(root).as_posix() for f in kernel_sources(src, root)}
     assert {"kernels.py", "contact/sliding.py", "contact/layout.py", "contact/__init__.py", "__init__.py",
-            "partition.py", "walls.py", "state.py"} <= names
+            "partition.py", "state.py"} <= names
+    assert "walls.py" in {f.relative_to(root).as_posix() for f in kernel_sources(many, root)} - names
     assert not names & {"cli.py", "scene.py", "run.py", "engine.py", "report.py"}
     key = kernel_key(src, root)
     assert key == kernel_key(src, _PKG)
@@ -108,7 +123,10 @@ def test_cache_key_covers_only_the_kernel_sources(tmp_path):
     with open(root / "contact" / "sliding.py", "a") as f:       # a law the kernel splices: a new kernel
         f.write("\n# edited\n")
     assert kernel_key(src, root) != key
-    assert kernel_key(src.replace("HAS_WALLS = True", "HAS_WALLS = False"), _PKG) != key
+    many_key = kernel_key(many, _PKG)
+    assert kernel_key(many.replace("HAS_WALLS = True", "HAS_WALLS = False"), _PKG) != many_key
+    # the step imports the contact passes from the module named by their key: new passes, a new step
+    assert step_functions()["pair_pass"].__module__.endswith(kernel_key(src, _PKG)) and kernel_key(src, _PKG) in many
 
 
 def test_layout_is_a_partition_of_each_array():
@@ -210,7 +228,7 @@ def test_an_interpreted_kernel_is_the_same_text_with_njit_a_no_op(tmp_path):
     assert py.run.__module__ != nb.run.__module__ and not hasattr(py.run, "signatures")
     assert hasattr(nb.run, "signatures")
     with pytest.raises(TemplateError, match="interpreted kernel needs"):
-        generate("many", DEFAULT_SELECTION, {"flow": FLOWS["uniform"]}, interpreted=True, **MANY)
+        generate("contacts", DEFAULT_SELECTION, interpreted=True)
 
 
 def test_a_loaded_module_copy_is_keyed_by_every_source_it_compiles_in(tmp_path):
@@ -271,8 +289,9 @@ def test_parallel_kernels_store_only_through_locals():
     box = Box(np.ones((1000, 3)))
     zero_through_local(box)
     assert not box.a.any()
-    sources = {"templates/many.py": (importlib.resources.files("agglo") / "templates" / "many.py").read_text(),
-               "partition.py": inspect.getsource(agglo.partition), "track.py": inspect.getsource(coupling.track)}
+    sources = {f"templates/{t}": (importlib.resources.files("agglo") / "templates" / t).read_text()
+               for t in ("many.py", "contacts.py")}
+    sources.update({"partition.py": inspect.getsource(agglo.partition), "track.py": inspect.getsource(coupling.track)})
     for name, src in sources.items():
         code = [line.split("#")[0] for line in src.splitlines()]
         hits = [line for line in code if re.search(STORE_THROUGH_FIELD, line)]
@@ -341,8 +360,9 @@ def test_parallel_kernels_bind_alone_each_1d_array_they_store():
     box = Box(np.ones(100, np.int64), np.ones(100, np.int64), np.ones(100, np.int64), np.zeros(100, np.int64))
     count_alone(box)
     assert (box.n == 3).all()
-    sources = {"templates/many.py": (importlib.resources.files("agglo") / "templates" / "many.py").read_text(),
-               "partition.py": inspect.getsource(agglo.partition), "track.py": inspect.getsource(coupling.track)}
+    sources = {f"templates/{t}": (importlib.resources.files("agglo") / "templates" / t).read_text()
+               for t in ("many.py", "contacts.py")}
+    sources.update({"partition.py": inspect.getsource(agglo.partition), "track.py": inspect.getsource(coupling.track)})
     for name, src in sources.items():
         assert not one_d_stores_through_unpacked_names(src), (name, one_d_stores_through_unpacked_names(src))
     planted = ("def k(C):\n    a, n = C.a, C.n\n    for i in prange(3):\n        n[i] = a[i]\n"

@@ -46,5 +46,6 @@ def test_wheel_holds_every_file_the_plugin_build_reads(tmp_path):
     assert not missing, f"not in the wheel: {missing}"
     # and what the installed package's build reads is the same list
     assert source_files() == needed
-    for data in ("criteria/data/coefficients.json", "agglo/scenes/", "agglo/templates/many.py"):
+    for data in ("criteria/data/coefficients.json", "agglo/scenes/", "agglo/templates/many.py",
+                 "agglo/templates/contacts.py"):
         assert any(n.startswith(data) for n in names), data

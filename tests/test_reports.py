@@ -39,17 +39,19 @@ def test_switched_off_pieces_are_not_in_the_kernel(tmp_path):
     d["models"] = {"rolling": "none", "twisting": "none"}
     sysm, rep = Scene(d, "examples/coagulation_box.toml").build()
     assert rep["models"]["rolling"] == "none" and not any(rep["pieces"].values())
-    src = open(sysm.kernel.__file__).read()
-    assert "import rolling_none as roll" in src and "import twisting_none as twist" in src
-    assert "rolling_spring" not in src and "twisting_spring" not in src
+    # the contact models are in the contact passes' module, the scene's pieces in the step's, which imports them
+    law, src = open(sysm.contact_kernel.__file__).read(), open(sysm.kernel.__file__).read()
+    assert "import rolling_none as rolling" in law and "import twisting_none as twisting" in law
+    assert not any("rolling_spring" in t or "twisting_spring" in t for t in (law, src))
+    assert f"from {sysm.contact_kernel.__name__} import pair_pass as pair_pass" in src
     for flag in ("HAS_WALLS", "HAS_DRAG", "HAS_BROWNIAN", "HAS_GRAVITY", "HAS_BODY"):
         assert f"{flag} = False" in src
     # and with the pieces on, the same generator binds them
     d["models"] = {}
     d["forces"] = {"gravity": [0, 0, -9.81]}
     sysm2, rep2 = Scene(d, "examples/coagulation_box.toml").build()
-    src2 = open(sysm2.kernel.__file__).read()
-    assert "rolling = inlined(rolling_spring)" in src2 and "HAS_GRAVITY = True" in src2      # inlined here
+    law2, src2 = open(sysm2.contact_kernel.__file__).read(), open(sysm2.kernel.__file__).read()
+    assert "rolling = inlined(rolling_spring)" in law2 and "HAS_GRAVITY = True" in src2      # inlined here
 
 
 def test_leave_out_benchmark_runs_the_lean_and_the_full_kernel():
