@@ -207,6 +207,11 @@ def cmd_run(a):
           + (", deposit.png" if sc.out_png else ""))
 
 
+def deg(x):
+    """An angle as short as it reads back exactly (``%g``, else its repr): 89.99999999 is not shown as 90."""
+    return f"{x:g}" if float(f"{x:g}") == x else repr(float(x))
+
+
 def cmd_study(a):
     """The seed's oblique-collision study for the reference pair: V_CN against impact angle."""
     import time
@@ -224,7 +229,7 @@ def cmd_study(a):
                              "[0, 90), such as 0,45,80") from None
     for th in angles:
         if not 0 <= th < 90:
-            raise InputError(f"--angles: {th:g} is outside [0, 90) degrees")
+            raise InputError(f"--angles: {deg(th)} is outside [0, 90) degrees")
     if len(set(angles)) < len(angles):
         raise InputError(f"--angles {a.angles!r}: an angle is given twice")
     check_new_or_own(out)
@@ -236,7 +241,7 @@ def cmd_study(a):
     for th in angles:
         r = critical_velocity(theta=th, rtol=a.rtol)
         rows.append(r.to_dict())
-        print(f"{th:6.1f} {r.v_c:11.5f} {r.v_cn:11.5f} {r.v_c_error * math.cos(math.radians(th)):8.1e} "
+        print(f"{deg(th):>6s} {r.v_c:11.5f} {r.v_cn:11.5f} {r.v_c_error * math.cos(math.radians(th)):8.1e} "
               f"{r.evaluations:6d} {r.wall_time_s * 1e3:7.1f}", flush=True)
     total = time.perf_counter() - t0
     v0 = rows[0]["v_cn"]
@@ -244,11 +249,11 @@ def cmd_study(a):
     if rows[0]["compile_time_s"] > 0.05:
         print(f"(the first row also paid {rows[0]['compile_time_s']:.1f} s of JIT compile or cache load, not in its ms)")
     if len(rows) == 1:                  # (one angle says nothing about how V_CN changes with it)
-        print(f"V_CN {v0:.4g} m/s at {rows[0]['theta_deg']:g} deg")
+        print(f"V_CN {v0:.4g} m/s at {deg(rows[0]['theta_deg'])} deg")
     else:
-        print(f"V_CN stays at {v0:.4g} m/s from {rows[0]['theta_deg']:g} deg"
-              + (f" and drops by more than 2 % from {crit:g} deg on" if crit is not None else
-                 f" to {rows[-1]['theta_deg']:g} deg (within 2 %)"))
+        print(f"V_CN stays at {v0:.4g} m/s from {deg(rows[0]['theta_deg'])} deg"
+              + (f" and drops by more than 2 % from {deg(crit)} deg on" if crit is not None else
+                 f" to {deg(rows[-1]['theta_deg'])} deg (within 2 %)"))
     with folder_lock(out):
         write_json(os.path.join(out, "vcn_vs_angle.json"), dict(rows=rows, wall_time_s=total))
         write_text(os.path.join(out, "vcn_vs_angle.csv"), "theta_deg,v_c,v_cn,v_c_error,evaluations\n" + "".join(

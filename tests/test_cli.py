@@ -65,6 +65,10 @@ E_RANGE = "[100000, 1e+13] Pa"
     (["collide", "--dt", "-1e-12"], "dt = -1e-12 is outside the allowed range (0, "),
     (["sweep", "--n", "0"], "argument --n: 0 is outside the allowed range [1, inf)"),
     (["sweep", "--n", "x"], "argument --n: 'x' is not a whole number in [1, inf)"),
+    (["sweep", "--n", "100000000000"], "--n 100000000000 is outside the allowed range [1, 1000000]"),
+    (["report", "surrogate", "--fibre-count", "99999999999"],
+     "argument --fibre-count: 99999999999 is outside the allowed range [2, 100000]"),
+    (["report", "surrogate", "--seeds", "101"], "argument --seeds: 101 is outside the allowed range [2, 100]"),
     (["sweep", "--seed", "-1"], "argument --seed: -1 is outside the allowed range [0, inf)"),
     (["fit", "--n-fit", "2"], "argument --n-fit: 2 is outside the allowed range [10, inf)"),
     (["collide", "--steps-per-period", "2.5"], "argument --steps-per-period: '2.5' is not a whole number in [4, inf)"),
@@ -86,6 +90,12 @@ def test_bad_input_writes_nothing(tmp_path):
     code, _, err = run("study", "--out", str(tmp_path / "o"), "--angles", "10,95")
     assert code == 2 and "--angles: 95 is outside [0, 90) degrees" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_study_shows_each_angle_as_given():
+    """study's table and sentence showed 89.99999999 deg (allowed: [0, 90)) as 90.0."""
+    from agglo.cli import deg
+    assert [deg(x) for x in (0.0, 60.0, 85.5, 89.99999999, 95.0)] == ["0", "60", "85.5", "89.99999999", "95"]
 
 
 def test_study_writes_table_and_plot(tmp_path):
