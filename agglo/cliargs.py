@@ -57,12 +57,16 @@ class Parser(argparse.ArgumentParser):
         sys.exit(2)
 
 
-def real(s):
-    """A float (range checks are the API's); ``'nan'``/``'inf'`` parse and are refused there."""
+def real(s, tail=""):
+    """A float (range checks are the API's); ``'nan'``/``'inf'`` parse and are refused there. A number beyond
+    a float's range (``1e400``, which float() reads as inf) is refused here, naming what was typed."""
     try:
-        return float(s)
+        v = float(s)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{s!r} is not a number") from None
+        raise argparse.ArgumentTypeError(f"{s!r} is not a number{tail}") from None
+    if v in (float("inf"), float("-inf")) and "inf" not in s.lower():
+        raise argparse.ArgumentTypeError(f"{s!r} is beyond a float's range (1.8e308){tail}")
+    return v
 
 
 def real_in(allowed):
@@ -70,10 +74,7 @@ def real_in(allowed):
     agglo.errors.allowed_range writes it): a non-number is refused naming the range,
     ``argument --v: 'x' is not a number; the allowed range is [1e-06, 1000] m/s``."""
     def parse(s):
-        try:
-            return float(s)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{s!r} is not a number; the allowed range is {allowed}") from None
+        return real(s, f"; the allowed range is {allowed}")
     parse.__name__ = "number"
     return parse
 
@@ -111,15 +112,16 @@ def radius_or_wall(s):
     if t.startswith(("fibre:", "fiber:")):
         return s                          # checked by criteria.parse_r2, which names the range
     try:
-        r = real(s)
-    except argparse.ArgumentTypeError:
+        float(s)
+    except ValueError:
         raise argparse.ArgumentTypeError(f"{s!r}: give a radius in m, 'wall' or 'fibre:RC' (RC the fibre radius "
                                          "in m)") from None
+    from .errors import allowed_range
+    from .materials import RANGES
+    tail = f"; the allowed range is {allowed_range(*RANGES['radius'][:5])}, or 'wall', or 'fibre:RC'"
+    r = real(s, tail)                     # (refuses a number beyond a float's range)
     if r != r or r in (float("inf"), float("-inf")):  # the API reads r2 = inf as a wall: here that is 'wall'
-        from .errors import allowed_range
-        from .materials import RANGES
-        raise argparse.ArgumentTypeError(f"{s!r} must be a finite number; the allowed range is "
-                                         f"{allowed_range(*RANGES['radius'][:5])}, or 'wall', or 'fibre:RC'")
+        raise argparse.ArgumentTypeError(f"{s!r} must be a finite number{tail}")
     return r
 
 

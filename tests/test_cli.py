@@ -65,6 +65,10 @@ E_RANGE = "[100000, 1e+13] Pa"
     (["collide", "--dt", "-1e-12"], "dt = -1e-12 is outside the allowed range (0, "),
     (["sweep", "--n", "0"], "argument --n: 0 is outside the allowed range [1, inf)"),
     (["sweep", "--n", "x"], "argument --n: 'x' is not a whole number in [1, inf)"),
+    (["collide", "--r1", "1e400"], "argument --r1: '1e400' is beyond a float's range (1.8e308); the allowed range "
+     "is [1e-09, 0.01] m"),                                  # was reported as "r1 = inf"
+    (["criterion", "--vn", "1", "--r2", "-1e400"], "argument --r2: '-1e400' is beyond a float's range"),
+    (["collide", "--omega1", "0,1e999,0"], "argument --omega1: '1e999' is beyond a float's range"),
     (["sweep", "--n", "100000000000"], "--n 100000000000 is outside the allowed range [1, 1000000]"),
     (["report", "surrogate", "--fibre-count", "99999999999"],
      "argument --fibre-count: 99999999999 is outside the allowed range [2, 100000]"),

@@ -102,8 +102,9 @@ def check(argv, flag, outcome_key, value):
         lines = err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("agglo: error: "), (argv, err)
         assert names(lines[0], flag), (argv, err)
-        if non_finite(value) and flag not in COUNTS:     # a NaN or inf is refused naming the range
-            assert "must be a finite number; the allowed range is " in lines[0], (argv, err)
+        if non_finite(value) and flag not in COUNTS:     # a NaN or inf (or 1e309) is refused naming the range
+            assert ("must be a finite number; the allowed range is " in lines[0]
+                    or "is beyond a float's range (1.8e308); the allowed range is " in lines[0]), (argv, err)
         if flag in COUNTS:                               # a whole-number flag names its range too
             assert "whole number in [" in lines[0] or "allowed range [" in lines[0], (argv, err)
         assert out == ""
