@@ -17,7 +17,6 @@ work, ``KE + U + sum(D) - S - KE0 - W_body`` is the closure error (integration e
 """
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -64,6 +63,7 @@ class System:
                  finite_re=False, break_at="overlap", damping_mass="effective", region_walls="agglo", dt=1e-9,
                  skin=None, seed=0, renumber=False):
         from .contact import BREAK_MODES, DAMPING_MASS, DEFAULT_SELECTION
+        from .contact.damping import mass_factor
         for key, val, allowed in (("region_walls", region_walls, REGION_WALL_MODES), ("break_at", break_at, BREAK_MODES),
                                   ("damping_mass", damping_mass, DAMPING_MASS)):
             if val not in allowed:
@@ -86,7 +86,7 @@ class System:
             HAS_BODY=self.pieces["gravity"] or self.pieces["drag"] or self.pieces["brownian"])
         rules = np.zeros(NRULE)
         rules[RULE_BREAK_OVERLAP] = break_at == "overlap"
-        rules[RULE_DAMP_FACTOR] = math.sqrt(2.0) if damping_mass == "particle" else 1.0
+        rules[RULE_DAMP_FACTOR] = mass_factor(damping_mass)
         rules[RULE_REGION_WALLS] = self.pieces["lammps_region_walls"]
         self.flow = flow
         self.field = Field(

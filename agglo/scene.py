@@ -1,6 +1,6 @@
 """Scenes: a TOML file (or the same dict in Python) naming materials, particles or sources, walls, forces,
 flow, periodicity, contact sub-models, run length and outputs. ``Scene.build()`` validates everything,
-reports what it selected, and compiles one kernel of exactly those pieces.
+reports what it selected, and compiles the kernels of exactly those pieces (agglo.engine.step_kernels).
 
 Sections and keys (SI units; every key is checked, unknown keys are refused)::
 

@@ -88,8 +88,8 @@ def test_the_many_body_kernel_alone_binds_inlined_copies_of_the_large_helpers():
 
 def test_each_function_gets_its_own_inlined_copy_even_after_the_last_is_freed():
     """``@inlined`` drops the original function; a later function may then be made at the freed address
-    (the same id): it must still get a copy of its own code, not the earlier copy (each many-body kernel
-    module's evaluate, with its own globals: its law and constants). So the original is kept alive."""
+    (the same id): it must still get a copy of its own code, not the earlier copy (each contact-pass
+    module's evaluate, with its own globals: its law). So the original is kept alive."""
     import gc
     import weakref
 

@@ -148,15 +148,23 @@ def test_settling_at_stokes_cunningham_terminal_velocity():
     assert -s.v[0, 2] == pytest.approx(vt, rel=1e-6)
 
 
-def test_particle_on_a_wall_matches_the_pair_engine():
+@pytest.mark.parametrize("damping_mass", ["effective", "particle"])
+def test_particle_on_a_wall_matches_the_pair_engine(damping_mass):
+    """The many-body engine's wall rebound equals the pair engine's e_n, under either damping-mass convention
+    (in the many-body engine a value of the field's rules, the same kernel for both; the pair engine's own
+    parameters: agglo.contact.contact_params). The two conventions give e_n apart by more than the tolerance."""
     r, v = 2.5e-6, 0.3
-    pair = agglo.collide(r1=r, r2="wall", v=v, rolling=False, steps_per_period=400)
+    pair = agglo.collide(r1=r, r2="wall", v=v, rolling=False, steps_per_period=400, damping_mass=damping_mass)
     s = System(1, [REF], [-1e-4] * 3, [1e-4] * 3, [False] * 3, walls=[W.plane([0, 0, 0], [1, 0, 0])],
-               wall_materials=[0], sel=dict(agglo.contact.DEFAULT_SELECTION, rolling="none"), dt=pair.dt / 4)
+               wall_materials=[0], sel=dict(agglo.contact.DEFAULT_SELECTION, rolling="none"), dt=pair.dt / 4,
+               damping_mass=damping_mass)
     s.add([r, 0, 0], [-v, 0, 0], r, REF.rho)
     s.run(int(3 * pair.contact_duration_s / s.dt))
     assert s.wh[0, 0, 0] == 0                          # released
     assert s.v[0, 0] / v == pytest.approx(pair.e_n, abs=5e-3)
+    other = agglo.collide(r1=r, r2="wall", v=v, rolling=False, steps_per_period=400,
+                          damping_mass="particle" if damping_mass == "effective" else "effective")
+    assert abs(other.e_n - pair.e_n) > 0.02, (other.e_n, pair.e_n)
 
 
 def run_cli(*args, timeout=900):

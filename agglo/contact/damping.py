@@ -37,11 +37,16 @@ def alpha_of_e(e0):
                - 18.022 * e ** 5 + 4.8218 * e ** 6)
 
 
-def effective_alpha(e0, damping_mass="effective"):
-    """alpha in eta_N = alpha sqrt(m* k_N), with the mass convention folded in."""
+def mass_factor(damping_mass="effective"):
+    """The factor of the mass convention on alpha: sqrt(2) for "particle" (m = 2 m*), 1 for "effective"."""
     if damping_mass not in DAMPING_MASS:
         raise ValueError(damping_mass)
-    return alpha_of_e(e0) * (math.sqrt(2.0) if damping_mass == "particle" else 1.0)
+    return math.sqrt(2.0) if damping_mass == "particle" else 1.0
+
+
+def effective_alpha(e0, damping_mass="effective"):
+    """alpha in eta_N = alpha sqrt(m* k_N), with the mass convention folded in (:func:`mass_factor`)."""
+    return alpha_of_e(e0) * mass_factor(damping_mass)
 
 
 @functools.lru_cache(maxsize=256)
